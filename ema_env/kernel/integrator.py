@@ -26,7 +26,6 @@ import math
 
 import numpy as np
 from numba import njit
-from numba.core.compiler import Compiler
 
 from ema_env.kernel.layout import (
     ABSURD_OMEGA_RAD_S,
@@ -95,6 +94,7 @@ from ema_env.kernel.layout import (
     S_X,
     S_X0,
 )
+from ema_env.kernel.pipeline import KernelCompiler
 from ema_env.params import (
     N_PARAMS,
     N_TEMPERATURE_POINTS,
@@ -494,17 +494,6 @@ def record_state(friction_law, compliance_law, thermal_on, faults_on, params, fa
                      external_n[i], extra_torque_nm[i], replace_cascade[i], ambient_degc[i], dt_s, out, k)
 
 
-class _NoAliasCompiler(Compiler):
-    """Numba's compiler with its ``noalias`` flag set: every array argument is marked as not aliasing the
-    others, which lets LLVM vectorise the scenario loop without run-time overlap checks. Only used on
-    `_substeps`, whose arguments are distinct rows of distinct arrays."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        if hasattr(type(self.state.flags), "noalias"):  # a numba without the flag compiles the plain loop
-            self.state.flags.noalias = True
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def _substeps(friction_law, compliance_law, thermal_on, faults_on, p_rows, f_rows, s_rows, command_m,
               external_n, extra_torque_nm, replace_cascade, ambient_degc, x0_thermal, mu, dt_s, substeps):
@@ -589,7 +578,7 @@ def _run(friction_law, compliance_law, thermal_on, faults_on, p_rows, f_rows, s_
                                  replace_cascade[i], ambient_degc[i], dt_s, out, k_out + k + 1)
 
 
-@njit(cache=True, error_model="numpy", pipeline_class=_NoAliasCompiler)
+@njit(cache=True, error_model="numpy", pipeline_class=KernelCompiler)
 def _run_functional(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_torque_nm, replace_cascade,
                    ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu):
     """`_run` of the functional level, its effect laws fixed at compile time."""
@@ -597,7 +586,7 @@ def _run_functional(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra
          extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu)
 
 
-@njit(cache=True, error_model="numpy", pipeline_class=_NoAliasCompiler)
+@njit(cache=True, error_model="numpy", pipeline_class=KernelCompiler)
 def _run_basic(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_torque_nm, replace_cascade,
               ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu):
     """`_run` of the basic level, its effect laws fixed at compile time."""
@@ -605,7 +594,7 @@ def _run_basic(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_torq
          extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu)
 
 
-@njit(cache=True, error_model="numpy", pipeline_class=_NoAliasCompiler)
+@njit(cache=True, error_model="numpy", pipeline_class=KernelCompiler)
 def _run_advanced(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_torque_nm, replace_cascade,
                  ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu):
     """`_run` of the advanced level, its effect laws fixed at compile time."""
@@ -613,7 +602,7 @@ def _run_advanced(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_t
          extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu)
 
 
-@njit(cache=True, error_model="numpy", pipeline_class=_NoAliasCompiler)
+@njit(cache=True, error_model="numpy", pipeline_class=KernelCompiler)
 def _run_full(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_torque_nm, replace_cascade,
              ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu):
     """`_run` of the full level, its effect laws fixed at compile time."""

@@ -1,0 +1,61 @@
+"""The kernel's compiler pipeline: its code-generation hints reach LLVM and leave the arithmetic alone."""
+
+import numpy as np
+from llvmlite import ir
+from numba import njit
+
+from ema_env.kernel.pipeline import INTERLEAVE_COUNT, PREFERRED_VECTOR_WIDTH_BITS, KernelCompiler, tune_ir_module
+
+
+def _loop_module() -> ir.Module:
+    """A function with one counted loop (entry → loop ↔ loop → exit), as numba lowers it."""
+    module = ir.Module("m")
+    i64 = ir.IntType(64)
+    fn = ir.Function(module, ir.FunctionType(i64, [i64]), "count")
+    entry, loop, done = fn.append_basic_block("entry"), fn.append_basic_block("loop"), fn.append_basic_block("exit")
+    b = ir.IRBuilder(entry)
+    b.branch(loop)
+    b.position_at_end(loop)
+    k = b.phi(i64)
+    k.add_incoming(ir.Constant(i64, 0), entry)
+    k1 = b.add(k, ir.Constant(i64, 1))
+    k.add_incoming(k1, loop)
+    b.cbranch(b.icmp_signed("<", k1, fn.args[0]), loop, done)
+    b.position_at_end(done)
+    b.ret(k1)
+    return module
+
+
+def test_tune_ir_module_marks_back_edges_and_vector_width():
+    module = _loop_module()
+    tune_ir_module(module)
+    text = str(module)
+    assert f'"prefer-vector-width"="{PREFERRED_VECTOR_WIDTH_BITS}"' in text
+    assert f'!{{ !"llvm.loop.interleave.count", i32 {INTERLEAVE_COUNT} }}' in text
+    lines = text.splitlines()
+    # only the loop's back edge carries the loop ID, not the entry's forward branch
+    assert sum("!llvm.loop" in line for line in lines if line.strip().startswith("br ")) == 1
+    assert "!llvm.loop" in next(line for line in lines if "br i1" in line)
+    # the loop ID is self-referential, as LLVM requires, and the module still parses and verifies
+    loop_id = next(line for line in lines if line.startswith("!") and "!ema_env.loop" not in line
+                   and '"llvm.loop' not in line and ", !" in line)
+    name = loop_id.split(" = ")[0]
+    assert loop_id.split(" = ")[1].startswith(f"!{{ {name},")
+    import llvmlite.binding as llvm
+    llvm.parse_assembly(text).verify()
+
+
+@njit(pipeline_class=KernelCompiler)
+def _scaled_sum(a, b, out):
+    for i in range(a.shape[0]):
+        out[i] = a[i] * 1.5 + b[i] / 3.0
+
+
+def test_kernel_compiler_compiles_the_hints_and_the_same_arithmetic():
+    rng = np.random.default_rng(0)
+    for n in (1, 7, 16, 37, 1000):
+        a, b, out = rng.normal(size=n), rng.normal(size=n), np.empty(n)
+        _scaled_sum(a, b, out)
+        assert np.array_equal(out, a * 1.5 + b / 3.0)          # bit for bit, every lane and the remainder
+    llvm_ir = _scaled_sum.inspect_llvm(_scaled_sum.signatures[0])
+    assert f'"prefer-vector-width"="{PREFERRED_VECTOR_WIDTH_BITS}"' in llvm_ir
