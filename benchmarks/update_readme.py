@@ -1,7 +1,8 @@
-"""Write the speed tables of the top-level README from the benchmarks' JSON results.
+"""Write the speed tables of the top-level README and of benchmarks/README.md from the benchmarks' JSON
+results.
 
 Run after ``benchmarks/kernel_speed.py`` and ``benchmarks/env_speed.py``; it replaces what stands between
-the ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` markers of README.md with the table each script
+the ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` markers of both files with the table each script
 renders from its own result file, so the README quotes only measured numbers.
 """
 
@@ -31,10 +32,14 @@ def update(readme: Path = ROOT / "README.md") -> None:
         table = render(json.loads(result_path.read_text())).strip()
         pattern = re.compile(rf"(<!-- {name}:start -->\n).*?(<!-- {name}:end -->)", re.S)
         if not pattern.search(text):
-            raise SystemExit(f"README.md has no <!-- {name}:start --> … <!-- {name}:end --> markers")
+            raise SystemExit(f"{readme} has no <!-- {name}:start --> … <!-- {name}:end --> markers")
         text = pattern.sub(lambda m: m.group(1) + table + "\n" + m.group(2), text)
     readme.write_text(text)
 
 
+#: The files whose marked sections are written.
+READMES = (ROOT / "README.md", ROOT / "benchmarks" / "README.md")
+
 if __name__ == "__main__":
-    update()
+    for path in READMES:
+        update(path)

@@ -34,9 +34,10 @@ __all__ = ["EMAVecEnv", "make_vec_env"]
 
 
 def _rows(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
-    """Per-sub-env dicts (Python scalars) from a vector info dict, without its masks."""
+    """Per-sub-env dicts (Python scalars, or a row array for an array per sub-env such as
+    ``true_channels``) from a vector info dict, without its masks."""
     keys = [k for k in info if not k.startswith("_") and k not in ("final_obs", "final_info")]
-    columns = [info[k].tolist() for k in keys]
+    columns = [list(info[k]) if info[k].ndim > 1 else info[k].tolist() for k in keys]
     return [dict(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)] if keys \
         else [{} for _ in range(n)]
 

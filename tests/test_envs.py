@@ -13,7 +13,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env, data_equivalence
 
 import ema_env
-from ema_env.envs import ENV_IDS, EpisodeDistribution, FaultDetectionEnv, FaultTolerantControlEnv
+from ema_env.envs import ENV_IDS, EpisodeDistribution, FaultDetectionEnv, FaultTolerantControlEnv, true_channel
 from ema_env.envs.engine import FTC_INFO_KEYS, INFO_KEYS
 from ema_env.sensors import MEASURED_CHANNELS, SensorModel
 
@@ -155,9 +155,11 @@ def test_info_has_the_same_keys_at_every_step(env_id):
         assert isinstance(info["fault_active"], bool) and isinstance(info["diverged"], bool)
         assert isinstance(info["fault_class_name"], str) and isinstance(info["fault_severity_unit"], str)
         assert 0.0 <= info["fault_severity"] <= 1.0
-        floats = ema_env.CHANNELS + ("time_s", "fault_severity", "fault_severity_si", "fault_onset_s",
-                                     "ambient_temperature_degc")
+        floats = ("time_s", "fault_severity", "fault_severity_si", "fault_onset_s", "ambient_temperature_degc")
         assert all(type(info[k]) is float for k in floats)          # Python scalars, not numpy ones
+        true = info["true_channels"]
+        assert true.dtype == np.float64 and true.shape == (len(ema_env.CHANNELS),) and np.all(np.isfinite(true))
+        assert true_channel(info, "x_surface_m") == true[ema_env.CHANNELS.index("x_surface_m")]
         assert type(info["episode_seed"]) is int
         assert info["target_class_id"] == (info["fault_class_id"] if info["fault_active"] else 0)
 
@@ -175,11 +177,13 @@ def test_observation_is_the_normalised_measurement():
         dec = env.unwrapped.decode_observation(obs)
         for w, lag in enumerate((4, 2, 0)):            # oldest first, 2 samples apart
             past = history[max(len(history) - 1 - lag, 0)]
-            np.testing.assert_allclose(dec["x_surface_m"][w], past["x_surface_m"], atol=2e-8)
-            np.testing.assert_allclose(dec["torque_motor_nm"][w], past["torque_motor_nm"], atol=1e-6)
-            np.testing.assert_allclose(dec["tracking_error_m"][w], past["position_command_m"] - past["x_surface_m"],
+            true = {name: true_channel(past, name) for name in ("x_surface_m", "torque_motor_nm", "position_command_m",
+                                                                 "x_motor_m")}
+            np.testing.assert_allclose(dec["x_surface_m"][w], true["x_surface_m"], atol=2e-8)
+            np.testing.assert_allclose(dec["torque_motor_nm"][w], true["torque_motor_nm"], atol=1e-6)
+            np.testing.assert_allclose(dec["tracking_error_m"][w], true["position_command_m"] - true["x_surface_m"],
                                        atol=1e-8)
-            np.testing.assert_allclose(dec["transmission_deflection_m"][w], past["x_motor_m"] - past["x_surface_m"],
+            np.testing.assert_allclose(dec["transmission_deflection_m"][w], true["x_motor_m"] - true["x_surface_m"],
                                        atol=1e-9)
             np.testing.assert_allclose(dec["ambient_temperature_degc"][w], past["ambient_temperature_degc"],
                                        atol=1e-5)
@@ -395,7 +399,7 @@ def test_numerical_blowup_terminates_cleanly(env_id):
     obs, info = env.reset(seed=0)
     for _ in range(1000):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        assert np.all(np.isfinite(obs)) and all(math.isfinite(info[k]) for k in ema_env.CHANNELS)
+        assert np.all(np.isfinite(obs)) and np.all(np.isfinite(info["true_channels"]))
         if terminated or truncated:
             break
     assert terminated and not truncated and info["diverged"]

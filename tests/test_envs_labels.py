@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import ema_env  # noqa: F401
+import ema_env
 from ema_env.faults import FAULT_CLASSES, FaultDistribution
 
 ONE_HOT = {1: (1, 0, 0, 0), 2: (0, 1, 0, 0), 3: (0, 0, 1, 0), 4: (0, 0, 0, 1)}
@@ -24,7 +24,9 @@ def _episode(env: gym.Env, seed: int | None = None, options: dict | None = None)
         _, _, terminated, truncated, info = env.step(action)
         infos.append(info)
         done = terminated or truncated
-    return {k: np.array([i[k] for i in infos]) for k in infos[0]}
+    tr = {k: np.array([i[k] for i in infos]) for k in infos[0]}
+    tr.update({name: tr["true_channels"][:, c] for c, name in enumerate(ema_env.CHANNELS)})
+    return tr
 
 
 def _fault_env(kind: int, duration_s: float = 2.0, **faults) -> gym.Env:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import ema_env
+from ema_env.envs import true_channel
 from ema_env.faults import FAULT_CLASSES
 
 PARAMS = ema_env.EMAParams.paper()
@@ -107,9 +108,9 @@ def test_ftc_reward_bounds_and_formula():
     for _ in range(500):
         _, r, terminated, truncated, info = env.step(env.action_space.sample())
         assert 0.0 <= r <= 1.0
-        track = min(abs(info["position_command_m"] - info["x_surface_m"]) / 0.01, 1.0)
-        energy = min((info["torque_motor_nm"] / lim) ** 2, 1.0)
-        sat = min(max((abs(info["torque_ref_nm"]) / lim - 0.9) / 0.1, 0.0), 1.0)
+        track = min(abs(true_channel(info, "position_command_m") - true_channel(info, "x_surface_m")) / 0.01, 1.0)
+        energy = min((true_channel(info, "torque_motor_nm") / lim) ** 2, 1.0)
+        sat = min(max((abs(true_channel(info, "torque_ref_nm")) / lim - 0.9) / 0.1, 0.0), 1.0)
         costs = (info["cost_tracking"], info["cost_energy"], info["cost_saturation"])
         assert costs == pytest.approx((track, energy, sat))
         expected = 1.0 - (2.0 * track + 0.5 * energy + 0.25 * sat) / 2.75
@@ -122,7 +123,7 @@ def test_ftc_reward_bounds_and_formula():
 def test_ftc_overtemperature_terminates_with_zero_reward():
     env = gym.make("ema_env/FaultTolerantControl-v0", overtemperature_degc=-45.0)
     _, info = env.reset(seed=0)
-    assert info["temperature_housing_degc"] > -45.0
+    assert true_channel(info, "temperature_housing_degc") > -45.0
     _, r, terminated, truncated, _ = env.step(np.zeros(1, np.float32))
     assert terminated and not truncated and r == 0.0
 
@@ -133,8 +134,7 @@ def test_ftc_zero_correction_is_the_nominal_controller():
     fd = gym.make("ema_env/FaultDetection-v0", duration_s=0.5)
     a, b = ftc.reset(seed=12)[1], fd.reset(seed=12)[1]
     for _ in range(500):
-        for key in ema_env.CHANNELS:
-            assert a[key] == b[key], key
+        assert np.array_equal(a["true_channels"], b["true_channels"])
         a, b = ftc.step(np.zeros(1, np.float32))[-1], fd.step(0)[-1]
 
 
@@ -148,5 +148,5 @@ def test_ftc_action_modes_act_on_the_torque_reference():
         i_base = base.step(np.zeros(1, np.float32))[-1]
         i_corr = corr.step(np.array([0.5], np.float32))[-1]
         i_full = full.step(np.array([0.3], np.float32))[-1]
-    assert i_full["torque_ref_nm"] == pytest.approx(3.0)            # the action is the whole reference
-    assert i_corr["torque_ref_nm"] != pytest.approx(i_base["torque_ref_nm"])
+    assert true_channel(i_full, "torque_ref_nm") == pytest.approx(3.0)            # the action is the whole reference
+    assert true_channel(i_corr, "torque_ref_nm") != pytest.approx(true_channel(i_base, "torque_ref_nm"))

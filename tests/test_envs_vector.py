@@ -13,6 +13,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import ema_env  # noqa: F401
 from ema_env.envs import EMAVectorEnv
+from ema_env.envs import engine as engine_module
 from ema_env.simulator import BatchPlant
 
 REGISTERED = sorted(env_id for env_id in gym.registry if env_id.startswith("ema_env/"))
@@ -97,15 +98,17 @@ def test_make_vec_defaults_to_the_native_vector_env():
 
 @pytest.mark.parametrize("env_id", REGISTERED)
 def test_one_kernel_call_per_step(env_id, monkeypatch):
+    """Every vector step is one compiled call for the whole batch (kernel and bookkeeping), and nothing
+    else advances the plant."""
     calls = []
-    for name in ("advance", "advance_t"):
-        if hasattr(BatchPlant, name):
-            original = getattr(BatchPlant, name)
+    original = engine_module._step_batch
 
-            def counted(self, *args, _original=original, **kwargs):
-                calls.append(self.n)
-                return _original(self, *args, **kwargs)
-            monkeypatch.setattr(BatchPlant, name, counted)
+    def counted(*args):
+        calls.append(args[-1].shape[0])            # the last argument is the (n,) action array
+        return original(*args)
+    monkeypatch.setattr(engine_module, "_step_batch", counted)
+    for name in ("advance", "advance_t"):
+        monkeypatch.setattr(BatchPlant, name, lambda *a, **k: pytest.fail("the env advanced the plant from Python"))
     venv = gym.make_vec(env_id, num_envs=16, duration_s=0.02)
     venv.reset(seed=0)
     for _ in range(30):                                  # through an autoreset at step 20

@@ -10,13 +10,15 @@
 
 from gymnasium.envs.registration import register, registry
 
+from .engine import true_channel
 from .fault_detection import FaultDetectionEnv
 from .fault_tolerant_control import FaultTolerantControlEnv
 from .scenario import ConditionsDistribution, Episode, EpisodeDistribution
 from .vector import EMAVectorEnv, FaultDetectionVectorEnv, FaultTolerantControlVectorEnv
 
 __all__ = ["FaultDetectionEnv", "FaultTolerantControlEnv", "EMAVectorEnv", "FaultDetectionVectorEnv",
-           "FaultTolerantControlVectorEnv", "ConditionsDistribution", "EpisodeDistribution", "Episode", "ENV_IDS"]
+           "FaultTolerantControlVectorEnv", "ConditionsDistribution", "EpisodeDistribution", "Episode", "ENV_IDS",
+           "true_channel"]
 
 #: The registered environment ids.
 ENV_IDS = ("ema_env/FaultDetection-v0", "ema_env/FaultTolerantControl-v0")

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from ema_env.faults import FAULT_CLASSES
 
 from .config import FD, TaskConfig
-from .engine import R_REWARD, R_TERM, R_TRUNC, Engine, check_episode_seed, new_episode_seed
+from .engine import R_CH, R_REWARD, R_TERM, R_TRUNC, Engine, check_episode_seed, new_episode_seed
 
 __all__ = ["EMAEnv", "check_options", "discrete_action_error", "box_action_error"]
 
@@ -81,7 +81,7 @@ class EMAEnv(gym.Env):
     def _finish_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         eng = self._engine
         eng.step()
-        v = eng.res[0].tolist()
+        v = eng.res[0, :R_CH].tolist()
         terminated = v[R_TERM] > 0.5
         truncated = v[R_TRUNC] > 0.5
         self._done = terminated or truncated

@@ -1,10 +1,10 @@
 """The batch engine under every environment: n sub-environments of one task on one `BatchPlant`.
 
 The single environments are an engine of one; the vector environments and the SB3 adapter are an engine
-of n. One env step is one ``plant.advance`` call for the whole batch plus one compiled pass (`_post`) that
-measures the new samples (counter-based noise, quantisation), writes them normalised into a ring buffer,
-builds the window observations, the labels and rewards, and evaluates the mission (command and air load)
-for the next step. Python runs per sub-environment only when an episode starts.
+of n. One env step is one compiled call (`_step_batch`) for the whole batch: the kernel's ``advance``, then a pass
+(`_post`) that measures the new samples (counter-based noise, quantisation), writes them normalised into a
+ring buffer, builds the window observations, the labels and rewards, and evaluates the mission (command
+and air load) for the next step. Python runs per sub-environment only when an episode starts.
 
 Every number a sub-environment produces depends only on its own episode and step count, never on the
 batch it runs in, so the vector env reproduces `SyncVectorEnv` bit for bit.
@@ -16,22 +16,29 @@ window of the latest sample is the contiguous slice ``q + 1 … q + W`` of one s
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 from numba import njit
 
-from ema_env.faults import FAULT_CLASSES, SEVERITY_UNITS
-from ema_env.kernel import CHANNELS, N_CHANNELS
-from ema_env.physics.fault_laws import fault_progress
-from ema_env.sensors import MEASURED_CHANNELS
-from ema_env.simulator import BatchPlant
+from ema_env.numba_cache import drop_stale_cache, kernel_sources
 
-from .config import FD, FTC, TaskConfig
-from .profiles import N_COLUMNS, compile_profile, profile_value, standard_normal_pair
-from .scenario import Episode
+# `_step_batch` links the compiled kernel and the profile and sensor laws into this module's cache
+_HERE = Path(__file__).resolve().parent
+drop_stale_cache(__file__, [*kernel_sources(), _HERE / "profiles.py", _HERE / "config.py"])
 
-__all__ = ["Engine", "INFO_KEYS", "FTC_INFO_KEYS"]
+from ema_env.faults import FAULT_CLASSES, SEVERITY_UNITS  # noqa: E402
+from ema_env.kernel import CHANNELS, N_CHANNELS, advance  # noqa: E402
+from ema_env.physics.fault_laws import fault_progress  # noqa: E402
+from ema_env.sensors import MEASURED_CHANNELS  # noqa: E402
+from ema_env.simulator import BatchPlant  # noqa: E402
+
+from .config import FD, FTC, TaskConfig  # noqa: E402
+from .profiles import N_COLUMNS, compile_profile, profile_value, standard_normal_pair  # noqa: E402
+from .scenario import Episode  # noqa: E402
+
+__all__ = ["Engine", "INFO_KEYS", "FTC_INFO_KEYS", "true_channel"]
 
 NM = len(MEASURED_CHANNELS)
 
@@ -54,7 +61,8 @@ N_CNT = K_CURSOR + 2
 # ---- results of the last step (res) ----
 (R_REWARD, R_TERM, R_TRUNC, R_ACTIVE, R_TARGET, R_DIVERGED,
  R_COST_TRACK, R_COST_ENERGY, R_COST_SAT, R_TIME, R_SEV01, R_SEVSI) = range(12)
-R_CH = 12                         # R_COST_TRACK … end: the float entries of info, in _FLOAT_INFO_KEYS order
+R_CH = 12                         # R_COST_TRACK … R_SEVSI: the float entries of info, in _FLOAT_INFO_KEYS order;
+                                  # then the true channels
 N_RES = R_CH + N_CHANNELS
 
 # ---- configuration vector (cfg) ----
@@ -74,11 +82,12 @@ NOISE_PAIRS = (("x_surface_m", "x_motor_m"), ("omega_motor_rad_s", "torque_motor
 SATURATION_START = 0.9
 
 #: Keys of ``info``, the same at every step of every environment (FTC adds `FTC_INFO_KEYS`).
+#: ``true_channels`` is a float64 array of every channel of `ema_env.CHANNELS`, in SI, in that order.
 INFO_KEYS = ("time_s", "episode_seed", "fault_class_id", "fault_class_name", "fault_active", "target_class_id",
              "fault_severity", "fault_severity_si", "fault_severity_unit", "fault_onset_s", "diverged",
-             "ambient_temperature_degc") + CHANNELS
+             "ambient_temperature_degc", "true_channels")
 FTC_INFO_KEYS = ("cost_tracking", "cost_energy", "cost_saturation")
-_FLOAT_INFO_KEYS = FTC_INFO_KEYS + ("time_s", "fault_severity", "fault_severity_si") + CHANNELS
+_FLOAT_INFO_KEYS = FTC_INFO_KEYS + ("time_s", "fault_severity", "fault_severity_si")
 
 
 @njit(cache=True)
@@ -166,9 +175,7 @@ def _write_window(i, k, ring, obs, cfg):
     no = int(cfg[G_NOBS])
     W = int(cfg[G_W])
     r, q = _slot(k, int(cfg[G_STRIDE]), W)
-    for w in range(W):
-        for c in range(no):
-            obs[i, w * no + c] = ring[i, r, q + 1 + w, c]
+    obs[i, :] = ring[i, r].reshape(-1)[(q + 1) * no:(q + 1 + W) * no]
 
 
 @njit(cache=True)
@@ -254,6 +261,15 @@ def _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act):
 
 
 @njit(cache=True)
+def _step_batch(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, backup, status,
+                replace_cascade, ambient_degc, dt_s, substeps, inp, out, tabs, ep, cnt, cfg, ring, obs, res, act):
+    """One env step of every sub-environment: the kernel over the step's samples, then `_post`."""
+    advance(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, inp[0], inp[1], inp[2],
+            replace_cascade, ambient_degc, dt_s, substeps, out, 0, status, backup)
+    _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act)
+
+
+@njit(cache=True)
 def _start(idx, rec, inp, tabs, ep, cnt, cfg, ring, obs, res):
     """First sample of new episodes of the sub-envs ``idx`` (plant at rest at t = 0, recorded in ``rec``):
     the window is filled with it, the labels are those of t = 0, and the first step's inputs prepared."""
@@ -294,8 +310,9 @@ class Engine:
         # an explicit initial temperature keeps the plant's ambient and initial temperatures separate arrays
         self.plant = BatchPlant(c.level, c.params, [[] for _ in range(n)], 20.0, c.dt_s,
                                 replace_cascade=c.replace_cascade, initial_temperature_degc=np.full(n, 20.0))
-        # the plant's time-major entry point takes the (d + 1, n) inputs without a copy
-        self._advance_t = getattr(self.plant, "advance_t", None)
+        p = self.plant
+        self._plant_args = (*p._laws(), p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade,
+                            p.ambient_degc, p.dt_s)
         self.inp = np.zeros((3, d + 1, n))      # command, air load, extra torque; time-major
         self.command, self.external, self.extra = self.inp[0], self.inp[1], self.inp[2]
         self.out = np.zeros((n, N_CHANNELS, d + 1))
@@ -309,7 +326,9 @@ class Engine:
         self.act = np.zeros(n, dtype=np.int64)
         self.cfg = self._pack_config()
         self.episodes: list[Episode | None] = [None] * n
-        self._static: list[dict[str, Any]] = [{} for _ in range(n)]
+        # per episode: (episode_seed, fault_class_id, fault_class_name, fault_severity_unit, fault_onset_s,
+        # ambient_temperature_degc) as Python objects
+        self._static: list[tuple[Any, ...]] = [(0, 0, FAULT_CLASSES[0], SEVERITY_UNITS[0], float("inf"), 20.0)] * n
         self.episode_seed = np.zeros(n, dtype=np.int64)
         self.class_id = np.zeros(n, dtype=np.int64)
         self.class_name = np.full(n, FAULT_CLASSES[0], dtype=object)
@@ -324,18 +343,21 @@ class Engine:
         self._float_keys = _FLOAT_INFO_KEYS[self._info_start - R_COST_TRACK:]
         self._mask_keys = ["_" + k for k in _FLOAT_INFO_KEYS[self._info_start - R_COST_TRACK:]] + [
             "_" + k for k in ("episode_seed", "fault_class_id", "fault_class_name", "fault_active", "target_class_id",
-                              "fault_severity_unit", "fault_onset_s", "diverged", "ambient_temperature_degc")]
+                              "fault_severity_unit", "fault_onset_s", "diverged", "ambient_temperature_degc",
+                              "true_channels")]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for view in ("command", "external", "extra", "_advance_t"):   # rebuilt as views/bindings on load
+        for view in ("command", "external", "extra", "_plant_args"):   # rebuilt as views on load
             del state[view]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self.command, self.external, self.extra = self.inp[0], self.inp[1], self.inp[2]
-        self._advance_t = getattr(self.plant, "advance_t", None)
+        p = self.plant
+        self._plant_args = (*p._laws(), p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade,
+                            p.ambient_degc, p.dt_s)
 
     def _pack_config(self) -> np.ndarray:
         c = self.config
@@ -400,10 +422,8 @@ class Engine:
             self.class_id[i] = e.fault_class_id
             self.class_name[i] = e.fault_class_name
             self.severity_unit[i] = e.severity_unit
-            self._static[i] = {"episode_seed": int(e.episode_seed), "fault_class_id": int(e.fault_class_id),
-                               "fault_class_name": str(e.fault_class_name), "fault_severity_unit": str(e.severity_unit),
-                               "fault_onset_s": float(e.onset_s),
-                               "ambient_temperature_degc": float(e.ambient_temperature_degc)}
+            self._static[i] = (int(e.episode_seed), int(e.fault_class_id), str(e.fault_class_name),
+                               str(e.severity_unit), float(e.onset_s), float(e.ambient_temperature_degc))
             dt = c.sample_period_s
             self.command[0, i] = _profile(i, 0, 0, dt, self.tabs, self.ep, self.cnt)
             self.external[0, i] = _profile(i, 1, 0, dt, self.tabs, self.ep, self.cnt)   # at rest, x = 0
@@ -440,15 +460,10 @@ class Engine:
     # ---- stepping ----
     def step(self) -> None:
         """Advance every sub-environment by one env step (inputs already in place)."""
-        c = self.config
-        if self._advance_t is not None:
-            self._advance_t(self.command, self.external, self.extra, self._substeps, self.out, 0)
-        else:
-            self.plant.advance(self.command.T, self.external.T, self.extra.T, self._substeps, self.out, 0)
-        _post(self.out, self.plant.status, self.inp, self.tabs, self.ep, self.cnt, self.cfg, self.ring, self.obs,
-              self.res, self.act)
+        _step_batch(*self._plant_args, self._substeps, self.inp, self.out, self.tabs, self.ep, self.cnt, self.cfg,
+                    self.ring, self.obs, self.res, self.act)
         if self.history:
-            d = c.step_samples
+            d = self.config.step_samples
             for i in range(self.history):
                 if not self.cnt[i, K_SKIP]:
                     self._trace(i, int(self.cnt[i, K_SAMPLE]) - d + 1, self.out[i:i + 1, :, 1:])
@@ -465,22 +480,27 @@ class Engine:
 
     # ---- results ----
     def info(self, i: int, values: list[float] | None = None) -> dict[str, Any]:
-        """The ``info`` dict of sub-env ``i`` (fresh objects, Python scalars); ``values`` is
-        ``res[i].tolist()`` when the caller already has it."""
-        v = self.res[i].tolist() if values is None else values
-        info = self._static[i].copy()
-        info.update(zip(self._float_keys, v[self._info_start:], strict=False))
+        """The ``info`` dict of sub-env ``i`` (fresh objects, Python scalars and a fresh channel array);
+        ``values`` is ``res[i, :R_CH].tolist()`` when the caller already has it."""
+        v = self.res[i, :R_CH].tolist() if values is None else values
+        seed, class_id, class_name, unit, onset, ambient = self._static[i]
         active = v[R_ACTIVE] > 0.5
-        info["fault_active"] = active
-        info["target_class_id"] = info["fault_class_id"] if active else 0
-        info["diverged"] = v[R_DIVERGED] > 0.5
+        info = {"time_s": v[R_TIME], "episode_seed": seed, "fault_class_id": class_id,
+                "fault_class_name": class_name, "fault_active": active, "target_class_id": class_id if active else 0,
+                "fault_severity": v[R_SEV01], "fault_severity_si": v[R_SEVSI], "fault_severity_unit": unit,
+                "fault_onset_s": onset, "diverged": v[R_DIVERGED] > 0.5, "ambient_temperature_degc": ambient,
+                "true_channels": self.res[i, R_CH:].copy()}
+        if self.config.task == FTC:
+            info["cost_tracking"] = v[R_COST_TRACK]
+            info["cost_energy"] = v[R_COST_ENERGY]
+            info["cost_saturation"] = v[R_COST_SAT]
         return info
 
     def info_batch(self) -> dict[str, np.ndarray]:
         """``info`` of every sub-env as arrays, with the ``_key`` masks of Gymnasium's vector envs."""
         r = self.res
         start = self._info_start
-        floats = r[:, start:].T.copy()                    # one copy; each key gets a row of it
+        floats = r[:, start:R_CH].T.copy()                # one copy; each key gets a row of it
         info: dict[str, np.ndarray] = dict(zip(self._float_keys, list(floats), strict=True))
         active = r[:, R_ACTIVE] > 0.5
         info["episode_seed"] = self.episode_seed.copy()
@@ -492,6 +512,7 @@ class Engine:
         info["fault_onset_s"] = self.ep[:, EP_ONSET].copy()
         info["diverged"] = r[:, R_DIVERGED] > 0.5
         info["ambient_temperature_degc"] = self.ep[:, EP_AMBIENT].copy()
+        info["true_channels"] = r[:, R_CH:].copy()
         present = np.ones(self.n, dtype=bool)            # every key is present in every sub-env
         info.update(dict.fromkeys(self._mask_keys, present))
         return info
@@ -516,6 +537,17 @@ class Engine:
         no = len(c.channels)
         win = obs.reshape(obs.shape[:-1] + (c.window_length, no))
         return {name: win[..., k] * c.channel_scales[k] + c.channel_offsets[k] for k, name in enumerate(c.channels)}
+
+
+def true_channel(info: dict[str, Any], name: str) -> Any:
+    """The true SI value of channel ``name`` (one of `ema_env.CHANNELS`) in an env's ``info``: a float for a
+    single env, an (num_envs,) array for a vector env's info."""
+    try:
+        column = CHANNELS.index(name)
+    except ValueError:
+        raise ValueError(f"unknown channel {name!r}; channels: {', '.join(CHANNELS)}") from None
+    values = info["true_channels"]
+    return float(values[column]) if values.ndim == 1 else values[:, column]
 
 
 def new_episode_seed(rng: np.random.Generator) -> int:
