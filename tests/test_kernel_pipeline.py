@@ -1,10 +1,12 @@
-"""The kernel's compiler pipeline: its code-generation hints reach LLVM and leave the arithmetic alone."""
+"""The kernel's compiler pipeline: its code-generation hints reach LLVM and leave the arithmetic alone; and
+its owner-less array aliases."""
 
 import numpy as np
 from llvmlite import ir
 from numba import njit
 
 from ema_env.kernel.pipeline import INTERLEAVE_COUNT, PREFERRED_VECTOR_WIDTH_BITS, KernelCompiler, tune_ir_module
+from ema_env.kernel.views import unowned
 
 
 def _loop_module() -> ir.Module:
@@ -59,3 +61,21 @@ def test_kernel_compiler_compiles_the_hints_and_the_same_arithmetic():
         assert np.array_equal(out, a * 1.5 + b / 3.0)          # bit for bit, every lane and the remainder
     llvm_ir = _scaled_sum.inspect_llvm(_scaled_sum.signatures[0])
     assert f'"prefer-vector-width"="{PREFERRED_VECTOR_WIDTH_BITS}"' in llvm_ir
+
+
+@njit
+def _write_through_unowned_rows(a, row, value):
+    alias = unowned(a)
+    view = alias[row]
+    view[:] = value
+    return view.shape[0], view.strides[0], alias.shape == a.shape
+
+
+def test_unowned_alias_is_its_array():
+    a = np.zeros((5, 7))
+    assert _write_through_unowned_rows(a, 3, 2.5) == (7, 8, True)
+    expected = np.zeros((5, 7))
+    expected[3] = 2.5
+    assert np.array_equal(a, expected)               # writes land in the array's row, nowhere else
+    b = np.zeros((6, 4))[:, ::2]                     # strided arrays keep their strides
+    assert _write_through_unowned_rows(b, 1, 1.0)[:2] == (2, 16) and b[1].sum() == 2.0

@@ -95,6 +95,7 @@ from ema_env.kernel.layout import (
     S_X0,
 )
 from ema_env.kernel.pipeline import KernelCompiler
+from ema_env.kernel.views import unowned
 from ema_env.params import (
     N_PARAMS,
     N_TEMPERATURE_POINTS,
@@ -296,11 +297,12 @@ def _hold_check(compliance_law, thermal_on, p, theta, x, v, torque, backlash_m, 
 @njit(cache=True, error_model="numpy", inline="always")
 def _params_rows(a):
     """The rows of the 2-D params array as a tuple of 1-D arrays (the hot loop takes them as separate,
-    non-aliasing pointers)."""
-    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
-            a[14], a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22], a[23], a[24], a[25], a[26],
-            a[27], a[28], a[29], a[30], a[31], a[32], a[33], a[34], a[35], a[36], a[37], a[38], a[39],
-            a[40], a[41], a[42], a[43], a[44], a[45], a[46], a[47], a[48])
+    non-aliasing pointers), as owner-less views (`ema_env.kernel.views`)."""
+    a = unowned(a)
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14],
+            a[15], a[16], a[17], a[18], a[19], a[20], a[21], a[22], a[23], a[24], a[25], a[26], a[27], a[28],
+            a[29], a[30], a[31], a[32], a[33], a[34], a[35], a[36], a[37], a[38], a[39], a[40], a[41], a[42],
+            a[43], a[44], a[45], a[46], a[47], a[48])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -318,7 +320,8 @@ def _params_at(rows, i):
 @njit(cache=True, error_model="numpy", inline="always")
 def _faults_rows(a):
     """The rows of the 2-D faults array as a tuple of 1-D arrays (the hot loop takes them as separate,
-    non-aliasing pointers)."""
+    non-aliasing pointers), as owner-less views (`ema_env.kernel.views`)."""
+    a = unowned(a)
     return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9])
 
 
@@ -332,9 +335,10 @@ def _faults_at(rows, i):
 @njit(cache=True, error_model="numpy", inline="always")
 def _state_rows(a):
     """The rows of the 2-D state array as a tuple of 1-D arrays (the hot loop takes them as separate,
-    non-aliasing pointers)."""
-    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13],
-            a[14], a[15])
+    non-aliasing pointers), as owner-less views (`ema_env.kernel.views`)."""
+    a = unowned(a)
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14],
+            a[15])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
