@@ -310,9 +310,6 @@ class Engine:
         # an explicit initial temperature keeps the plant's ambient and initial temperatures separate arrays
         self.plant = BatchPlant(c.level, c.params, [[] for _ in range(n)], 20.0, c.dt_s,
                                 replace_cascade=c.replace_cascade, initial_temperature_degc=np.full(n, 20.0))
-        p = self.plant
-        self._plant_args = (*p._laws(), p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade,
-                            p.ambient_degc, p.dt_s)
         self.inp = np.zeros((3, d + 1, n))      # command, air load, extra torque; time-major
         self.command, self.external, self.extra = self.inp[0], self.inp[1], self.inp[2]
         self.out = np.zeros((n, N_CHANNELS, d + 1))
@@ -345,19 +342,25 @@ class Engine:
             "_" + k for k in ("episode_seed", "fault_class_id", "fault_class_name", "fault_active", "target_class_id",
                               "fault_severity_unit", "fault_onset_s", "diverged", "ambient_temperature_degc",
                               "true_channels")]
+        self._bind()
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for view in ("command", "external", "extra", "_plant_args"):   # rebuilt as views on load
+        for view in ("command", "external", "extra", "_step_args"):   # rebuilt as views on load
             del state[view]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self.command, self.external, self.extra = self.inp[0], self.inp[1], self.inp[2]
+        self._bind()
+
+    def _bind(self) -> None:
+        """The arguments of `_step_batch`, built once (and again whenever an array is replaced)."""
         p = self.plant
-        self._plant_args = (*p._laws(), p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade,
-                            p.ambient_degc, p.dt_s)
+        self._step_args = (*p._laws(), p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade,
+                           p.ambient_degc, p.dt_s, self._substeps, self.inp, self.out, self.tabs, self.ep, self.cnt,
+                           self.cfg, self.ring, self.obs, self.res, self.act)
 
     def _pack_config(self) -> np.ndarray:
         c = self.config
@@ -444,6 +447,7 @@ class Engine:
             grown = np.zeros(self.tabs.shape[:2] + (max(need, 2 * self.tabs.shape[2]), N_COLUMNS))
             grown[:, :, :self.tabs.shape[2]] = self.tabs
             self.tabs = grown
+            self._bind()
         for which, (periodic, local, limit) in enumerate(compiled):
             self.tabs[i, which, :len(periodic)] = periodic
             self.tabs[i, which, len(periodic):len(periodic) + len(local)] = local
@@ -460,8 +464,7 @@ class Engine:
     # ---- stepping ----
     def step(self) -> None:
         """Advance every sub-environment by one env step (inputs already in place)."""
-        _step_batch(*self._plant_args, self._substeps, self.inp, self.out, self.tabs, self.ep, self.cnt, self.cfg,
-                    self.ring, self.obs, self.res, self.act)
+        _step_batch(*self._step_args)
         if self.history:
             d = self.config.step_samples
             for i in range(self.history):
