@@ -2,6 +2,7 @@
 its owner-less array aliases."""
 
 import numpy as np
+import pytest
 from llvmlite import ir
 from numba import njit
 
@@ -79,3 +80,23 @@ def test_unowned_alias_is_its_array():
     assert np.array_equal(a, expected)               # writes land in the array's row, nowhere else
     b = np.zeros((6, 4))[:, ::2]                     # strided arrays keep their strides
     assert _write_through_unowned_rows(b, 1, 1.0)[:2] == (2, 16) and b[1].sum() == 2.0
+
+
+def test_a_hint_that_llvm_rejects_is_taken_back_with_a_warning(monkeypatch):
+    """If a future llvmlite/LLVM rejects the tuned IR, the function compiles without the hints."""
+    import ema_env.kernel.pipeline as pipeline
+
+    def broken_tune(module):
+        functions = [f for f in module.functions if not f.is_declaration]
+        for f in functions:
+            set.add(f.attributes, "not-an-llvm-attribute")        # makes the module text unparsable
+        return lambda: [f.attributes.discard("not-an-llvm-attribute") for f in functions]
+
+    monkeypatch.setattr(pipeline, "tune_ir_module", broken_tune)
+
+    @njit(pipeline_class=KernelCompiler)
+    def twice(a):
+        return 2.0 * a
+
+    with pytest.warns(RuntimeWarning, match="code-generation hints skipped"):
+        assert twice(1.5) == 3.0

@@ -12,12 +12,16 @@ hints that apply to the functions compiled with it and to nothing else in the pr
 
 Each hint is an LLVM attribute or loop annotation, not a process-wide LLVM option, and none changes the
 arithmetic: every lane and the scalar remainder loop evaluate the same IEEE operations, so results stay
-bit-identical whatever the batch size (tested). A numba without one of the hooks compiles the plain
-loop.
+bit-identical whatever the batch size (tested). A numba without the ``noalias`` flag compiles without
+it, and an llvmlite or LLVM that rejects a hint gets the module without the hints (with a warning).
 """
 
 from __future__ import annotations
 
+import warnings
+from typing import Callable
+
+import llvmlite.binding as llvm
 from llvmlite import ir
 from numba.core.compiler import Compiler, DefaultPassBuilder
 from numba.core.compiler_machinery import LoweringPass, register_pass
@@ -29,20 +33,31 @@ INTERLEAVE_COUNT = 2
 PREFERRED_VECTOR_WIDTH_BITS = 512
 
 
-def tune_ir_module(module: ir.Module) -> None:
+def tune_ir_module(module: ir.Module) -> Callable[[], None]:
     """Add the interleave annotation to every loop of ``module``'s functions and the preferred vector
-    width to each function.
+    width to each function; return a function that takes both back out.
 
     Numba lowers a function's blocks in the order of their bytecode offsets, so a branch to the same or
     an earlier block is a loop's back edge: that branch carries the loop's metadata.
     """
+    tuned_functions: list[ir.Function] = []
+    tuned_branches: list[ir.Instruction] = []
+    attribute = f'"prefer-vector-width"="{PREFERRED_VECTOR_WIDTH_BITS}"'
+
+    def undo() -> None:
+        for function in tuned_functions:
+            function.attributes.discard(attribute)
+        for branch in tuned_branches:
+            branch.metadata.pop("llvm.loop", None)
+
     count = ir.MetaDataString(module, "llvm.loop.interleave.count")
     hint = module.add_metadata([count, ir.Constant(ir.IntType(32), INTERLEAVE_COUNT)])
     n_loops = 0
     for function in module.functions:
         if function.is_declaration:
             continue
-        set.add(function.attributes, f'"prefer-vector-width"="{PREFERRED_VECTOR_WIDTH_BITS}"')
+        set.add(function.attributes, attribute)        # llvmlite's add() accepts only enum attributes
+        tuned_functions.append(function)
         order = {block.name: k for k, block in enumerate(function.blocks)}
         for k, block in enumerate(function.blocks):
             branch = block.terminator
@@ -54,7 +69,9 @@ def tune_ir_module(module: ir.Module) -> None:
             loop_id = module.add_metadata([hint, ir.MetaDataString(module, f"ema_env.loop.{n_loops}")])
             loop_id.operands = (loop_id, hint)
             branch.set_metadata("llvm.loop", loop_id)
+            tuned_branches.append(branch)
             n_loops += 1
+    return undo
 
 
 @register_pass(mutates_CFG=False, analysis_only=False)
@@ -75,7 +92,15 @@ class TuneKernelIR(LoweringPass):
         add_ir_module = library.add_ir_module
 
         def add_tuned_ir_module(module: ir.Module) -> None:
-            tune_ir_module(module)
+            undo = None
+            try:
+                undo = tune_ir_module(module)
+                llvm.parse_assembly(str(module))           # still valid IR for this LLVM?
+            except Exception as exc:  # an llvmlite or LLVM that rejects a hint
+                if undo is not None:
+                    undo()
+                warnings.warn(f"ema_env kernel: code-generation hints skipped ({exc!r}); the kernel runs "
+                              "without them, slower but with the same results", RuntimeWarning, stacklevel=2)
             add_ir_module(module)
 
         library.add_ir_module = add_tuned_ir_module
