@@ -338,10 +338,7 @@ class Engine:
         self._substeps = c.substeps
         self._info_start = R_COST_TRACK if c.task == FTC else R_TIME
         self._float_keys = _FLOAT_INFO_KEYS[self._info_start - R_COST_TRACK:]
-        self._mask_keys = ["_" + k for k in _FLOAT_INFO_KEYS[self._info_start - R_COST_TRACK:]] + [
-            "_" + k for k in ("episode_seed", "fault_class_id", "fault_class_name", "fault_active", "target_class_id",
-                              "fault_severity_unit", "fault_onset_s", "diverged", "ambient_temperature_degc",
-                              "true_channels")]
+        self._mask_keys = ["_" + k for k in (FTC_INFO_KEYS if c.task == FTC else ()) + INFO_KEYS]
         self._bind()
 
     def __getstate__(self) -> dict[str, Any]:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import warnings
 from typing import Callable
 
-import llvmlite.binding as llvm
 from llvmlite import ir
 from numba.core.compiler import Compiler, DefaultPassBuilder
 from numba.core.compiler_machinery import LoweringPass, register_pass
@@ -95,13 +94,14 @@ class TuneKernelIR(LoweringPass):
             undo = None
             try:
                 undo = tune_ir_module(module)
-                llvm.parse_assembly(str(module))           # still valid IR for this LLVM?
+                add_ir_module(module)          # parses and verifies the tuned IR; changes nothing if it fails
+                return
             except Exception as exc:  # an llvmlite or LLVM that rejects a hint
                 if undo is not None:
                     undo()
                 warnings.warn(f"ema_env kernel: code-generation hints skipped ({exc!r}); the kernel runs "
                               "without them, slower but with the same results", RuntimeWarning, stacklevel=2)
-            add_ir_module(module)
+            add_ir_module(module)              # an error that is not the hints' raises here again
 
         library.add_ir_module = add_tuned_ir_module
         return False  # numba's IR is unchanged
