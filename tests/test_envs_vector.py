@@ -104,7 +104,7 @@ def test_one_kernel_call_per_step(env_id, monkeypatch):
     original = engine_module._step_batch
 
     def counted(*args):
-        calls.append(args[-1].shape[0])            # the last argument is the (n,) action array
+        calls.append(args)
         return original(*args)
     monkeypatch.setattr(engine_module, "_step_batch", counted)
     for name in ("advance", "advance_t"):
@@ -113,7 +113,9 @@ def test_one_kernel_call_per_step(env_id, monkeypatch):
     venv.reset(seed=0)
     for _ in range(30):                                  # through an autoreset at step 20
         venv.step(venv.action_space.sample())
-    assert calls == [16] * 30
+    engine = venv.unwrapped._engine
+    assert engine.n == 16 and len(calls) == 30
+    assert all(len(args) == 1 and args[0] is engine._arena for args in calls)   # the whole batch's arena
 
 
 @pytest.mark.parametrize("env_id", REGISTERED)

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from ema_env.faults import FAULT_CLASSES
 
 from .config import FD, TaskConfig
-from .engine import R_CH, R_REWARD, R_TERM, R_TRUNC, Engine, check_episode_seed, new_episode_seed
+from .engine import R_REWARD, R_TERM, R_TRUNC, Engine, check_episode_seed, new_episode_seed
 
 __all__ = ["EMAEnv", "check_options", "discrete_action_error", "box_action_error"]
 
@@ -76,16 +76,16 @@ class EMAEnv(gym.Env):
         self._engine.start([0], [episode_seed])
         self._done = False
         self._started = True
-        return self._engine.obs[0].copy(), self._engine.info(0)
+        return self._engine.obs0.copy(), self._engine.info(0)
 
     def _finish_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         eng = self._engine
         eng.step()
-        v = eng.res[0, :R_CH].tolist()
+        v = eng.res_head0.tolist()
         terminated = v[R_TERM] > 0.5
         truncated = v[R_TRUNC] > 0.5
         self._done = terminated or truncated
-        return eng.obs[0].copy(), v[R_REWARD], terminated, truncated, eng.info(0, v)
+        return eng.obs0.copy(), v[R_REWARD], terminated, truncated, eng.info(0, v)
 
     def _not_running(self) -> None:
         raise RuntimeError("the episode is over: call reset() before step()" if self._started else

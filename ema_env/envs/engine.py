@@ -24,16 +24,17 @@ from numba import njit
 
 from ema_env.numba_cache import drop_stale_cache, kernel_sources
 
-# `_step_batch` links the compiled kernel and the profile and sensor laws into this module's cache
+# `_step_batch` links the compiled kernel, the profile and sensor laws and the arena views into this module's cache
 _HERE = Path(__file__).resolve().parent
-drop_stale_cache(__file__, [*kernel_sources(), _HERE / "profiles.py", _HERE / "config.py"])
+drop_stale_cache(__file__, [*kernel_sources(), _HERE / "profiles.py", _HERE / "config.py", _HERE / "arena.py"])
 
 from ema_env.faults import FAULT_CLASSES, SEVERITY_UNITS  # noqa: E402
-from ema_env.kernel import CHANNELS, N_CHANNELS, advance  # noqa: E402
+from ema_env.kernel import CHANNELS, N_CHANNELS, advance_with_work  # noqa: E402
 from ema_env.physics.fault_laws import fault_progress  # noqa: E402
 from ema_env.sensors import MEASURED_CHANNELS  # noqa: E402
 from ema_env.simulator import BatchPlant  # noqa: E402
 
+from .arena import Arena, view_1d, view_2d, view_3d, view_4d  # noqa: E402
 from .config import FD, FTC, TaskConfig  # noqa: E402
 from .profiles import N_COLUMNS, compile_profile, profile_value, standard_normal_pair  # noqa: E402
 from .scenario import Episode  # noqa: E402
@@ -72,6 +73,12 @@ N_RES = R_CH + N_CHANNELS
 G_MSRC = 24                       # NM source channels (−1: ambient temperature)
 G_PAIRS = G_MSRC + NM             # NM channel indices, two per normal pair (NOISE_PAIRS)
 G_CODES = G_PAIRS + NM            # then NOBS channel codes, NOBS offsets, NOBS scales
+
+# ---- slots of the engine's arena (`ema_env.envs.arena`), in `Engine._pack` order ----
+(A_PARAMS, A_FAULTS, A_STATE, A_BACKUP, A_STATUS, A_REPLACE, A_AMBIENT, A_INP, A_OUT, A_TABS, A_EP, A_CNT, A_CFG,
+ A_RING, A_OBS, A_RES, A_ACT, A_WORK, A_MEASURED, A_VALUES, A_PLANT) = range(21)
+# ---- the plant's scalars (slot A_PLANT) ----
+PL_FRICTION, PL_COMPLIANCE, PL_THERMAL, PL_FAULTS, PL_DT, PL_SUBSTEPS = range(6)
 
 #: Measured channels fed by each normal pair of a sample: the two noise-free data channels (command and
 #: torque reference) share the last pair, which is then never drawn.
@@ -175,13 +182,15 @@ def _write_window(i, k, ring, obs, cfg):
     no = int(cfg[G_NOBS])
     W = int(cfg[G_W])
     r, q = _slot(k, int(cfg[G_STRIDE]), W)
-    obs[i, :] = ring[i, r].reshape(-1)[(q + 1) * no:(q + 1 + W) * no]
+    for a in range(W):               # explicit loops: numba's slice assignment and reshape cost more here
+        for c in range(no):
+            obs[i, a * no + c] = ring[i, r, q + 1 + a, c]
 
 
 @njit(cache=True)
-def _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act):
+def _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act, m, values):
     """After ``plant.advance``: measure, observe, label, reward, and prepare the next step, for every
-    sub-environment not marked to skip."""
+    sub-environment not marked to skip. ``m`` (NM,) and ``values`` (N_CHANNELS,) are work arrays."""
     n = out.shape[0]
     task = int(cfg[G_TASK])
     d = int(cfg[G_D])
@@ -192,8 +201,6 @@ def _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act):
     n_samples = int(cfg[G_NSAMPLES])
     dt = cfg[G_DT]
     clip = cfg[G_CLIP]
-    m = np.empty(nm)
-    values = np.empty(out.shape[1])
     for i in range(n):
         if cnt[i, K_SKIP] != 0:
             continue
@@ -201,7 +208,7 @@ def _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act):
         blown = status[i] >= 0
         reward = 0.0
         if task == FD:                       # score the diagnosis held over samples k0 … k0 + d − 1
-            a = act[i]
+            a = int(act[i])
             cls = int(ep[i, EP_CLASS])
             onset = ep[i, EP_ONSET]
             total = 0.0
@@ -261,12 +268,29 @@ def _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act):
 
 
 @njit(cache=True)
-def _step_batch(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, backup, status,
-                replace_cascade, ambient_degc, dt_s, substeps, inp, out, tabs, ep, cnt, cfg, ring, obs, res, act):
-    """One env step of every sub-environment: the kernel over the step's samples, then `_post`."""
-    advance(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, inp[0], inp[1], inp[2],
-            replace_cascade, ambient_degc, dt_s, substeps, out, 0, status, backup)
-    _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act)
+def _step_batch(arena):
+    """One env step of every sub-environment of the engine whose arena is ``arena``: the kernel over the
+    step's samples, then `_post`."""
+    f8, i8 = np.float64, np.int64
+    plant = view_1d(arena, A_PLANT, f8)
+    inp = view_3d(arena, A_INP, f8)
+    out = view_3d(arena, A_OUT, f8)
+    status = view_1d(arena, A_STATUS, i8)
+    work = view_2d(arena, A_WORK, f8)
+    act = view_1d(arena, A_ACT, f8)
+    cfg = view_1d(arena, A_CFG, f8)
+    if int(cfg[G_TASK]) == FTC:                 # the torque action, held over the step
+        for j in range(inp.shape[1]):
+            for i in range(act.shape[0]):
+                inp[2, j, i] = act[i]
+    advance_with_work(int(plant[PL_FRICTION]), int(plant[PL_COMPLIANCE]), plant[PL_THERMAL] > 0.5,
+                      plant[PL_FAULTS] > 0.5, view_2d(arena, A_PARAMS, f8), view_2d(arena, A_FAULTS, f8),
+                      view_2d(arena, A_STATE, f8), inp[0], inp[1], inp[2], view_1d(arena, A_REPLACE, np.bool_),
+                      view_1d(arena, A_AMBIENT, f8), plant[PL_DT], int(plant[PL_SUBSTEPS]), out, 0, status,
+                      view_2d(arena, A_BACKUP, f8), work[0], work[1])
+    _post(out, status, inp, view_4d(arena, A_TABS, f8), view_2d(arena, A_EP, f8), view_2d(arena, A_CNT, i8), cfg,
+          view_4d(arena, A_RING, np.float32), view_2d(arena, A_OBS, np.float32), view_2d(arena, A_RES, f8), act,
+          view_1d(arena, A_MEASURED, f8), view_1d(arena, A_VALUES, f8))
 
 
 @njit(cache=True)
@@ -320,12 +344,12 @@ class Engine:
         self.ring = np.zeros((n, c.window_stride, 2 * c.window_length, no), dtype=np.float32)
         self.obs = np.zeros((n, c.window_length * no), dtype=np.float32)
         self.res = np.zeros((n, N_RES))
-        self.act = np.zeros(n, dtype=np.int64)
+        self.act = np.zeros(n)       # the agents' actions: FD a class id, FTC the torque [N·m] of `inp[2]`
         self.cfg = self._pack_config()
         self.episodes: list[Episode | None] = [None] * n
-        # per episode: (episode_seed, fault_class_id, fault_class_name, fault_severity_unit, fault_onset_s,
-        # ambient_temperature_degc) as Python objects
-        self._static: list[tuple[Any, ...]] = [(0, 0, FAULT_CLASSES[0], SEVERITY_UNITS[0], float("inf"), 20.0)] * n
+        # per episode: its info with the values that change at every step set to placeholders
+        self._info_templates: list[dict[str, Any]] = [self._info_template(0, 0, FAULT_CLASSES[0], SEVERITY_UNITS[0],
+                                                                          float("inf"), 20.0)] * n
         self.episode_seed = np.zeros(n, dtype=np.int64)
         self.class_id = np.zeros(n, dtype=np.int64)
         self.class_name = np.full(n, FAULT_CLASSES[0], dtype=object)
@@ -339,25 +363,36 @@ class Engine:
         self._info_start = R_COST_TRACK if c.task == FTC else R_TIME
         self._float_keys = _FLOAT_INFO_KEYS[self._info_start - R_COST_TRACK:]
         self._mask_keys = ["_" + k for k in (FTC_INFO_KEYS if c.task == FTC else ()) + INFO_KEYS]
-        self._bind()
+        self._work = np.zeros((2, n))
+        self._measured = np.zeros(NM)
+        self._values = np.zeros(N_CHANNELS)
+        self._plant_scalars = np.array([*self.plant._laws(), self.plant.dt_s, self._substeps], dtype=float)
+        self._pack()
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for view in ("command", "external", "extra", "_step_args"):   # rebuilt as views on load
+        for view in ("command", "external", "extra", "_arena", "obs0", "res_head0", "res_channels0"):  # rebuilt
             del state[view]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self.command, self.external, self.extra = self.inp[0], self.inp[1], self.inp[2]
-        self._bind()
+        self._pack()
 
-    def _bind(self) -> None:
-        """The arguments of `_step_batch`, built once (and again whenever an array is replaced)."""
+    def _pack(self) -> None:
+        """Move every array `_step_batch` touches, the plant's included, into one arena (again whenever an
+        array is replaced): the attributes become views on it, and the step passes it as one argument."""
         p = self.plant
-        self._step_args = (*p._laws(), p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade,
-                           p.ambient_degc, p.dt_s, self._substeps, self.inp, self.out, self.tabs, self.ep, self.cnt,
-                           self.cfg, self.ring, self.obs, self.res, self.act)
+        arena = Arena([p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade, p.ambient_degc,
+                       self.inp, self.out, self.tabs, self.ep, self.cnt, self.cfg, self.ring, self.obs, self.res,
+                       self.act, self._work, self._measured, self._values, self._plant_scalars])
+        (p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade, p.ambient_degc, self.inp, self.out,
+         self.tabs, self.ep, self.cnt, self.cfg, self.ring, self.obs, self.res, self.act, self._work, self._measured,
+         self._values, self._plant_scalars) = arena.views
+        self.command, self.external, self.extra = self.inp[0], self.inp[1], self.inp[2]
+        self._arena = arena.buffer
+        # sub-env 0's rows, read at every step of a single env
+        self.obs0, self.res_head0, self.res_channels0 = self.obs[0], self.res[0, :R_CH], self.res[0, R_CH:]
 
     def _pack_config(self) -> np.ndarray:
         c = self.config
@@ -422,8 +457,9 @@ class Engine:
             self.class_id[i] = e.fault_class_id
             self.class_name[i] = e.fault_class_name
             self.severity_unit[i] = e.severity_unit
-            self._static[i] = (int(e.episode_seed), int(e.fault_class_id), str(e.fault_class_name),
-                               str(e.severity_unit), float(e.onset_s), float(e.ambient_temperature_degc))
+            self._info_templates[i] = self._info_template(
+                int(e.episode_seed), int(e.fault_class_id), str(e.fault_class_name), str(e.severity_unit),
+                float(e.onset_s), float(e.ambient_temperature_degc))
             dt = c.sample_period_s
             self.command[0, i] = _profile(i, 0, 0, dt, self.tabs, self.ep, self.cnt)
             self.external[0, i] = _profile(i, 1, 0, dt, self.tabs, self.ep, self.cnt)   # at rest, x = 0
@@ -444,7 +480,7 @@ class Engine:
             grown = np.zeros(self.tabs.shape[:2] + (max(need, 2 * self.tabs.shape[2]), N_COLUMNS))
             grown[:, :, :self.tabs.shape[2]] = self.tabs
             self.tabs = grown
-            self._bind()
+            self._pack()
         for which, (periodic, local, limit) in enumerate(compiled):
             self.tabs[i, which, :len(periodic)] = periodic
             self.tabs[i, which, len(periodic):len(periodic) + len(local)] = local
@@ -461,7 +497,7 @@ class Engine:
     # ---- stepping ----
     def step(self) -> None:
         """Advance every sub-environment by one env step (inputs already in place)."""
-        _step_batch(*self._step_args)
+        _step_batch(self._arena)
         if self.history:
             d = self.config.step_samples
             for i in range(self.history):
@@ -479,17 +515,32 @@ class Engine:
         tr[:, 5] = self.last_action[i]
 
     # ---- results ----
+    def _info_template(self, seed: int, class_id: int, class_name: str, unit: str, onset_s: float,
+                       ambient_degc: float) -> dict[str, Any]:
+        """The ``info`` of an episode with its per-step entries (filled by `info`) as placeholders: a copy
+        of it keeps the keys in `INFO_KEYS` order at every step."""
+        info: dict[str, Any] = dict.fromkeys(FTC_INFO_KEYS, 0.0) if self.config.task == FTC else {}
+        info.update({"time_s": 0.0, "episode_seed": seed, "fault_class_id": class_id,
+                     "fault_class_name": class_name, "fault_active": False, "target_class_id": 0,
+                     "fault_severity": 0.0, "fault_severity_si": 0.0, "fault_severity_unit": unit,
+                     "fault_onset_s": onset_s, "diverged": False, "ambient_temperature_degc": ambient_degc,
+                     "true_channels": None})
+        return info
+
     def info(self, i: int, values: list[float] | None = None) -> dict[str, Any]:
         """The ``info`` dict of sub-env ``i`` (fresh objects, Python scalars and a fresh channel array);
         ``values`` is ``res[i, :R_CH].tolist()`` when the caller already has it."""
         v = self.res[i, :R_CH].tolist() if values is None else values
-        seed, class_id, class_name, unit, onset, ambient = self._static[i]
-        active = v[R_ACTIVE] > 0.5
-        info = {"time_s": v[R_TIME], "episode_seed": seed, "fault_class_id": class_id,
-                "fault_class_name": class_name, "fault_active": active, "target_class_id": class_id if active else 0,
-                "fault_severity": v[R_SEV01], "fault_severity_si": v[R_SEVSI], "fault_severity_unit": unit,
-                "fault_onset_s": onset, "diverged": v[R_DIVERGED] > 0.5, "ambient_temperature_degc": ambient,
-                "true_channels": self.res[i, R_CH:].copy()}
+        info = self._info_templates[i].copy()
+        info["time_s"] = v[R_TIME]
+        if v[R_ACTIVE] > 0.5:
+            info["fault_active"] = True
+            info["target_class_id"] = info["fault_class_id"]
+        info["fault_severity"] = v[R_SEV01]
+        info["fault_severity_si"] = v[R_SEVSI]
+        if v[R_DIVERGED] > 0.5:
+            info["diverged"] = True
+        info["true_channels"] = (self.res_channels0 if i == 0 else self.res[i, R_CH:]).copy()
         if self.config.task == FTC:
             info["cost_tracking"] = v[R_COST_TRACK]
             info["cost_energy"] = v[R_COST_ENERGY]

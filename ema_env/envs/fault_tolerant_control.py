@@ -124,8 +124,9 @@ class FaultTolerantControlEnv(EMAEnv):
         self._scale = config.torque_scale_nm
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
-            a = float(action[0])
+        values = action.tolist() if type(action) is np.ndarray else None
+        if type(values) is list and len(values) == 1 and type(values[0]) is float:   # a float array of shape (1,)
+            a = values[0]
         else:
             a = _box_from_any(action)
         if not -1.0 <= a <= 1.0:          # also rejects NaN
@@ -133,7 +134,7 @@ class FaultTolerantControlEnv(EMAEnv):
         if self._done:
             self._not_running()
         eng = self._engine
-        eng.extra[0, 0] = eng.extra[1, 0] = a * self._scale
+        eng.act[0] = a * self._scale
         if self.render_mode is not None:
             eng.last_action[0] = a
         return self._finish_step()

@@ -163,7 +163,7 @@ class EMAVectorEnv(VectorEnv):
             if a.shape != (n, 1) or not (np.all(a >= -1.0) and np.all(a <= 1.0)):   # NaN fails both
                 raise ValueError(f"actions must be a finite float array of shape ({n}, 1) within [-1, 1], got "
                                  f"{actions!r}")
-            eng.extra[:] = a[:, 0] * self._config.torque_scale_nm
+            eng.act[:] = a[:, 0] * self._config.torque_scale_nm
             eng.last_action[:] = a[:, 0]
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:

@@ -630,9 +630,19 @@ def advance(friction_law, compliance_law, thermal_on, faults_on, params, faults,
     (N_STATES, n) work array).
     """
     n = command_m.shape[1]
+    advance_with_work(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, command_m,
+                      external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out,
+                      status, backup, np.empty(n), np.empty(n))
+
+
+@njit(cache=True, error_model="numpy")
+def advance_with_work(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, command_m,
+                      external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out,
+                      status, backup, x0_thermal, mu):
+    """`advance` with its two (n,) float64 work arrays given (for callers that step often)."""
     rows = (_params_rows(params), _faults_rows(faults), _state_rows(state), _state_rows(backup), command_m,
             external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status,
-            np.empty(n), np.empty(n))
+            x0_thermal, mu)
     if compliance_law == COMPLIANCE_RIGID:
         _run_functional(*rows)
     elif friction_law == FRICTION_VISCOUS:
