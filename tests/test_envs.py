@@ -368,11 +368,12 @@ def test_compiled_profiles_match_the_mission_profiles():
     for seed in range(24):
         m = dist.sample(np.random.default_rng(seed), 10.0, 0.127)
         for profile in (m.command_m, m.air_load.profile):
-            periodic, local, limit = compile_profile(profile, 1e-3)
+            periodic, local, limit, fade_end_s = compile_profile(profile, 1e-3)
             table = np.concatenate([periodic, local])
             cursor, settled, values = 0, 0.0, []
             for ki, ti in zip(k.tolist(), t.tolist(), strict=True):
-                v, cursor, settled = profile_value(table, len(periodic), len(local), cursor, settled, limit, ti, ki)
+                v, cursor, settled = profile_value(table, len(periodic), len(local), cursor, settled, limit,
+                                                   fade_end_s, ti, ki)
                 values.append(v)
             ref = profile(t)
             np.testing.assert_allclose(values, ref, rtol=0.0, atol=1e-11 * max(np.abs(ref).max(), 1e-3))

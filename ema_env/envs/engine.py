@@ -50,7 +50,8 @@ EP_RES = EP_STD + NM
 EP_SETTLED = EP_RES + NM          # settled sums of the command and load profiles
 EP_VALUE = EP_SETTLED + 2         # profile values at the latest evaluated sample
 EP_LIMIT = EP_VALUE + 2           # clip limits of the profiles
-N_EP = EP_LIMIT + 2
+EP_FADE_END = EP_LIMIT + 2        # ends of their fade-ins [s]
+N_EP = EP_FADE_END + 2
 
 # ---- counters (cnt) ----
 K_SAMPLE, K_SKIP, K_KEY = range(3)
@@ -101,7 +102,7 @@ _FLOAT_INFO_KEYS = FTC_INFO_KEYS + ("time_s", "fault_severity", "fault_severity_
 def _profile(i, which, k, dt, tabs, ep, cnt):
     value, cursor, settled = profile_value(tabs[i, which], cnt[i, K_PERIODIC + which], cnt[i, K_LOCAL + which],
                                            cnt[i, K_CURSOR + which], ep[i, EP_SETTLED + which],
-                                           ep[i, EP_LIMIT + which], k * dt, k)
+                                           ep[i, EP_LIMIT + which], ep[i, EP_FADE_END + which], k * dt, k)
     cnt[i, K_CURSOR + which] = cursor
     ep[i, EP_SETTLED + which] = settled
     ep[i, EP_VALUE + which] = value
@@ -475,13 +476,13 @@ class Engine:
         """Compile the episode's command and load profiles into the tables of sub-env ``i``."""
         dt = self.config.sample_period_s
         compiled = [compile_profile(e.mission.command_m, dt), compile_profile(e.mission.air_load.profile, dt)]
-        need = max(len(per) + len(loc) for per, loc, _ in compiled)
+        need = max(len(per) + len(loc) for per, loc, _, _ in compiled)
         if need > self.tabs.shape[2]:
             grown = np.zeros(self.tabs.shape[:2] + (max(need, 2 * self.tabs.shape[2]), N_COLUMNS))
             grown[:, :, :self.tabs.shape[2]] = self.tabs
             self.tabs = grown
             self._pack()
-        for which, (periodic, local, limit) in enumerate(compiled):
+        for which, (periodic, local, limit, fade_end_s) in enumerate(compiled):
             self.tabs[i, which, :len(periodic)] = periodic
             self.tabs[i, which, len(periodic):len(periodic) + len(local)] = local
             self.cnt[i, K_PERIODIC + which] = len(periodic)
@@ -489,6 +490,7 @@ class Engine:
             self.cnt[i, K_CURSOR + which] = 0
             self.ep[i, EP_SETTLED + which] = 0.0
             self.ep[i, EP_LIMIT + which] = limit
+            self.ep[i, EP_FADE_END + which] = fade_end_s
 
     def skip(self, mask: np.ndarray) -> None:
         """Exclude the sub-envs in ``mask`` from the next step's bookkeeping (they are about to restart)."""

@@ -51,9 +51,9 @@ def _constant(rows: list[list[float]], value: float) -> None:
         rows.append(_row(K_CONST, p1=value))
 
 
-def compile_profile(profile: Composite, dt_s: float = 1.0e-3) -> tuple[np.ndarray, np.ndarray, float]:
-    """The periodic terms, the localised terms sorted by start time, and the clip limit (inf if none), for
-    evaluation at the samples t = k·``dt_s``."""
+def compile_profile(profile: Composite, dt_s: float = 1.0e-3) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The periodic terms, the localised terms sorted by start time, the clip limit (inf if none) and the
+    end of the last fade-in [s] (0 if none), for evaluation at the samples t = k·``dt_s``."""
     periodic: list[list[float]] = []
     local: list[list[float]] = []
     for name, kw in profile.terms:
@@ -98,16 +98,17 @@ def compile_profile(profile: Composite, dt_s: float = 1.0e-3) -> tuple[np.ndarra
         if row[T_KIND] in (K_SINE, K_FADED_SINE):
             row[T_ROT_COS], row[T_ROT_SIN] = math.cos(row[T_P2] * dt_s), math.sin(row[T_P2] * dt_s)
     limit = math.inf if profile.limit is None else float(profile.limit)
+    fade_end_s = max([row[T_P4] for row in periodic if row[T_KIND] == K_FADED_SINE], default=0.0)
     return (np.array(periodic, dtype=float).reshape(-1, N_COLUMNS), np.array(local, dtype=float).reshape(-1, N_COLUMNS),
-            limit)
+            limit, fade_end_s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clip01(x):
     return min(max(x, 0.0), 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sinusoid(tab, j, t, k):
     """sin(w·t + φ) of term j at sample k: a rotation of the previous sample's value when consecutive."""
     if tab[j, T_LAST] == k - 1 and k % RESYNC_SAMPLES != 0:
@@ -123,8 +124,9 @@ def _sinusoid(tab, j, t, k):
     return s
 
 
-@njit(cache=True)
-def _periodic(tab, j, t, k):
+@njit(cache=True, inline="always")
+def _periodic(tab, j, t, k, fading):
+    """Term j at sample k; ``fading`` (a constant): whether a faded sine may still be fading in."""
     kind = int(tab[j, T_KIND])
     if kind == K_CONST:
         return tab[j, T_P1]
@@ -135,12 +137,12 @@ def _periodic(tab, j, t, k):
         phase = 2.0 * np.pi * (tab[j, T_P2] * tc + 0.5 * tab[j, T_P4] * tc * tc + tab[j, T_P3] * (t - tc))
         return tab[j, T_FINAL] + tab[j, T_P1] * math.sin(phase)
     value = tab[j, T_P1] * _sinusoid(tab, j, t, k)                      # faded sine
-    if t < tab[j, T_P4]:                                                 # raised-cosine fade-in
+    if fading and t < tab[j, T_P4]:                                      # raised-cosine fade-in
         value *= 0.5 - 0.5 * math.cos(np.pi * (t / tab[j, T_P4]))
     return value
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _local(tab, j, t):
     kind = int(tab[j, T_KIND])
     if kind == K_STEP:
@@ -162,13 +164,21 @@ def _local(tab, j, t):
 
 
 @njit(cache=True)
-def profile_value(table, n_periodic, n_local, cursor, settled, limit, t, k):
+def profile_value(table, n_periodic, n_local, cursor, settled, limit, fade_end_s, t, k):
     """Value of a compiled profile (``table``: its periodic then localised terms) at sample ``k``, time
     ``t`` = k·dt, not earlier than the previous call's, with the updated cursor and settled sum of its
-    localised terms: returns (value, cursor, settled). Updates the sinusoid states in ``table``."""
+    localised terms: returns (value, cursor, settled). Updates the sinusoid states in ``table``.
+
+    Two loops over the periodic terms, before and after ``fade_end_s``: in one loop LLVM evaluates the
+    fade's cosine of every faded sine at every sample (it may speculate the call), 8× the cost of the terms.
+    """
     value = 0.0
-    for j in range(n_periodic):
-        value += _periodic(table, j, t, k)
+    if t < fade_end_s:
+        for j in range(n_periodic):
+            value += _periodic(table, j, t, k, True)
+    else:
+        for j in range(n_periodic):
+            value += _periodic(table, j, t, k, False)
     j = cursor
     while j < n_local:
         row = n_periodic + j
