@@ -4,7 +4,9 @@ The single environments are an engine of one; the vector environments and the SB
 of n. One env step is one compiled call (`_step_batch`) for the whole batch: the kernel's ``advance``, then a pass
 (`_post`) that measures the new samples (counter-based noise, quantisation), writes them normalised into a
 ring buffer, builds the window observations, the labels and rewards, and evaluates the mission (command
-and air load) for the next step. Python runs per sub-environment only when an episode starts.
+and air load) for the next step. Python runs per sub-environment only when an episode starts. Every array the step
+touches, the plant's included, lives in one buffer (`ema_env.envs.arena`), which is the call's only
+argument: unboxing twenty arrays would cost more than the plant's ten RK4 steps of a single env.
 
 Every number a sub-environment produces depends only on its own episode and step count, never on the
 batch it runs in, so the vector env reproduces `SyncVectorEnv` bit for bit.
@@ -363,7 +365,9 @@ class Engine:
         self._substeps = c.substeps
         self._info_start = R_COST_TRACK if c.task == FTC else R_TIME
         self._float_keys = _FLOAT_INFO_KEYS[self._info_start - R_COST_TRACK:]
-        self._mask_keys = ["_" + k for k in (FTC_INFO_KEYS if c.task == FTC else ()) + INFO_KEYS]
+        present = np.ones(n, dtype=bool)                 # every key is present in every sub-env, at every step:
+        present.flags.writeable = False                  # one read-only array serves all masks of all steps
+        self._masks = dict.fromkeys(["_" + k for k in (FTC_INFO_KEYS if c.task == FTC else ()) + INFO_KEYS], present)
         self._work = np.zeros((2, n))
         self._measured = np.zeros(NM)
         self._values = np.zeros(N_CHANNELS)
@@ -566,8 +570,7 @@ class Engine:
         info["diverged"] = r[:, R_DIVERGED] > 0.5
         info["ambient_temperature_degc"] = self.ep[:, EP_AMBIENT].copy()
         info["true_channels"] = r[:, R_CH:].copy()
-        present = np.ones(self.n, dtype=bool)            # every key is present in every sub-env
-        info.update(dict.fromkeys(self._mask_keys, present))
+        info.update(self._masks)
         return info
 
     @property

@@ -149,7 +149,7 @@ class EMAVectorEnv(VectorEnv):
         eng = self._engine
         if self._config.task == FD:
             a = np.asarray(actions)
-            if a.shape != (n,) or not np.issubdtype(a.dtype, np.integer) or a.min() < 0 or a.max() >= N_CLASSES:
+            if a.shape != (n,) or a.dtype.kind not in "iu" or a.min() < 0 or a.max() >= N_CLASSES:
                 raise ValueError(f"actions must be an int array of shape ({n},) with values in [0, {N_CLASSES}) "
                                  f"({', '.join(FAULT_CLASSES)}), got {actions!r}")
             eng.act[:] = a
@@ -160,7 +160,7 @@ class EMAVectorEnv(VectorEnv):
             except (TypeError, ValueError):
                 raise ValueError(f"actions must be a float array of shape ({n}, 1) within [-1, 1], got "
                                  f"{actions!r}") from None
-            if a.shape != (n, 1) or not (np.all(a >= -1.0) and np.all(a <= 1.0)):   # NaN fails both
+            if a.shape != (n, 1) or not np.abs(a).max() <= 1.0:   # NaN fails too
                 raise ValueError(f"actions must be a finite float array of shape ({n}, 1) within [-1, 1], got "
                                  f"{actions!r}")
             eng.act[:] = a[:, 0] * self._config.torque_scale_nm
