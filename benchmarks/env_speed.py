@@ -100,7 +100,9 @@ class Settings:
 
     @classmethod
     def full(cls) -> Settings:
-        return cls(repeats=5, min_repeat_s=1.0, warmup_s=0.3, profile_steps=20_000, quick=False)
+        # many short repetitions: on a shared machine slow phases last seconds, and best-of-many finds each case
+        # outside them more often than best-of-few long ones
+        return cls(repeats=15, min_repeat_s=0.35, warmup_s=0.3, profile_steps=20_000, quick=False)
 
     @classmethod
     def smoke(cls) -> Settings:

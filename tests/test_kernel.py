@@ -34,17 +34,22 @@ def _varied_batch():
 
 
 def test_scenario_result_is_bit_identical_whatever_its_batch():
-    """A scenario gives the same bits alone, in a batch, and at another position of a shuffled batch."""
+    """A scenario gives the same bits alone, in a batch, and at another position of a shuffled batch; the
+    batches are wider than `NARROW_BATCH`, so the tuned SIMD code and the narrow scalar code are compared."""
+    from ema_env.kernel.integrator import NARROW_BATCH
     params, faults, ambient = _varied_batch()
+    params, faults, ambient = params * 3, faults * 3, ambient * 3
+    assert len(params) > NARROW_BATCH
     kwargs = dict(level="full", duration_s=0.8, position_command_m=STEP, external_force_n=LOAD, output_rate_hz=500.0)
     batch = ema_env.simulate_batch(params=params, faults=faults, ambient_temperature_degc=ambient, **kwargs)
-    order = [3, 6, 0, 5, 1, 4, 2]
+    order = [3, 6, 0, 5, 1, 4, 2] + [7 + k for k in (5, 2, 13, 0, 9, 11, 1, 4, 7, 10, 3, 12, 8, 6)]
     shuffled = ema_env.simulate_batch(params=[params[i] for i in order], faults=[faults[i] for i in order],
                                       ambient_temperature_degc=[ambient[i] for i in order], **kwargs)
-    for i in range(len(params)):
-        alone = ema_env.simulate(params=params[i], faults=faults[i], ambient_temperature_degc=ambient[i], **kwargs)
-        assert np.array_equal(batch.channels[i], alone.channels)
-        assert np.array_equal(shuffled.channels[order.index(i)], alone.channels)
+    alone = [ema_env.simulate(params=params[i], faults=faults[i], ambient_temperature_degc=ambient[i], **kwargs)
+             for i in range(len(params) // 3)]
+    for i in range(len(params)):              # SIMD lanes and the remainder loop of both batches
+        assert np.array_equal(batch.channels[i], alone[i % 7].channels)
+        assert np.array_equal(shuffled.channels[order.index(i)], alone[i % 7].channels)
 
 
 def test_blow_up_is_detected_and_reported():

@@ -615,6 +615,20 @@ def _run_full(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_torqu
 
 
 @njit(cache=True, error_model="numpy")
+def _run_full_narrow(p_rows, f_rows, s_rows, b_rows, command_m, external_n, extra_torque_nm, replace_cascade,
+                     ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu):
+    """`_run_full` compiled by numba's own pipeline, for batches narrower than one interleaved group of SIMD
+    lanes: they run the scalar loop only, which the tuned pipeline makes ~15 % slower. Same arithmetic,
+    same bits (tested)."""
+    _run(FRICTION_KARAM, COMPLIANCE_BACKLASH, True, True, p_rows, f_rows, s_rows, b_rows, command_m, external_n,
+         extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status, x0_thermal, mu)
+
+
+#: Batches narrower than this many scenarios run the full level on `_run_full_narrow`.
+NARROW_BATCH = 16
+
+
+@njit(cache=True, error_model="numpy")
 def advance(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, command_m,
             external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out,
             status, backup):
@@ -648,6 +662,9 @@ def advance_with_work(friction_law, compliance_law, thermal_on, faults_on, param
     elif friction_law == FRICTION_VISCOUS:
         _run_basic(*rows)
     elif faults_on:
-        _run_full(*rows)
+        if ambient_degc.shape[0] < NARROW_BATCH:
+            _run_full_narrow(*rows)
+        else:
+            _run_full(*rows)
     else:
         _run_advanced(*rows)
