@@ -101,12 +101,13 @@ def test_one_kernel_call_per_step(env_id, monkeypatch):
     """Every vector step is one compiled call for the whole batch (kernel and bookkeeping), and nothing
     else advances the plant."""
     calls = []
-    original = engine_module._step_batch
-
-    def counted(*args):
-        calls.append(args)
-        return original(*args)
-    monkeypatch.setattr(engine_module, "_step_batch", counted)
+    def counting(original):
+        def counted(*args):
+            calls.append(args)
+            return original(*args)
+        return counted
+    for name in ("_step_batch", "_step_batch_full"):
+        monkeypatch.setattr(engine_module, name, counting(getattr(engine_module, name)))
     for name in ("advance", "advance_t"):
         monkeypatch.setattr(BatchPlant, name, lambda *a, **k: pytest.fail("the env advanced the plant from Python"))
     venv = gym.make_vec(env_id, num_envs=16, duration_s=0.02)

@@ -31,7 +31,7 @@ _HERE = Path(__file__).resolve().parent
 drop_stale_cache(__file__, [*kernel_sources(), _HERE / "profiles.py", _HERE / "config.py", _HERE / "arena.py"])
 
 from ema_env.faults import FAULT_CLASSES, SEVERITY_UNITS  # noqa: E402
-from ema_env.kernel import CHANNELS, N_CHANNELS, advance_with_work  # noqa: E402
+from ema_env.kernel import CHANNELS, N_CHANNELS, advance_full_with_work, advance_with_work  # noqa: E402
 from ema_env.physics.fault_laws import fault_progress  # noqa: E402
 from ema_env.sensors import MEASURED_CHANNELS  # noqa: E402
 from ema_env.simulator import BatchPlant  # noqa: E402
@@ -270,30 +270,50 @@ def _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act, m, values):
         _fill_inputs(i, k1, d, inp, tabs, ep, cnt, res, cfg)
 
 
-@njit(cache=True)
-def _step_batch(arena):
-    """One env step of every sub-environment of the engine whose arena is ``arena``: the kernel over the
-    step's samples, then `_post`."""
-    f8, i8 = np.float64, np.int64
-    plant = view_1d(arena, A_PLANT, f8)
-    inp = view_3d(arena, A_INP, f8)
-    out = view_3d(arena, A_OUT, f8)
-    status = view_1d(arena, A_STATUS, i8)
-    work = view_2d(arena, A_WORK, f8)
-    act = view_1d(arena, A_ACT, f8)
-    cfg = view_1d(arena, A_CFG, f8)
-    if int(cfg[G_TASK]) == FTC:                 # the torque action, held over the step
+@njit(cache=True, inline="always")
+def _arena_views(arena):
+    """The arrays of an engine's arena, in slot order."""
+    f8, i8, f4 = np.float64, np.int64, np.float32
+    return (view_2d(arena, A_PARAMS, f8), view_2d(arena, A_FAULTS, f8), view_2d(arena, A_STATE, f8),
+            view_2d(arena, A_BACKUP, f8), view_1d(arena, A_STATUS, i8), view_1d(arena, A_REPLACE, np.bool_),
+            view_1d(arena, A_AMBIENT, f8), view_3d(arena, A_INP, f8), view_3d(arena, A_OUT, f8),
+            view_4d(arena, A_TABS, f8), view_2d(arena, A_EP, f8), view_2d(arena, A_CNT, i8), view_1d(arena, A_CFG, f8),
+            view_4d(arena, A_RING, f4), view_2d(arena, A_OBS, f4), view_2d(arena, A_RES, f8), view_1d(arena, A_ACT, f8),
+            view_2d(arena, A_WORK, f8), view_1d(arena, A_MEASURED, f8), view_1d(arena, A_VALUES, f8),
+            view_1d(arena, A_PLANT, f8))
+
+
+@njit(cache=True, inline="always")
+def _hold_action(inp, act, cfg):
+    """FTC: the torque action of each sub-env as its extra torque, held over the step."""
+    if int(cfg[G_TASK]) == FTC:
         for j in range(inp.shape[1]):
             for i in range(act.shape[0]):
                 inp[2, j, i] = act[i]
+
+
+@njit(cache=True)
+def _step_batch(arena):
+    """One env step of every sub-environment of the engine whose arena is ``arena``: the kernel over the
+    step's samples, then `_post`. Any level."""
+    (params, faults, state, backup, status, replace, ambient, inp, out, tabs, ep, cnt, cfg, ring, obs, res, act, work,
+     measured, values, plant) = _arena_views(arena)
+    _hold_action(inp, act, cfg)
     advance_with_work(int(plant[PL_FRICTION]), int(plant[PL_COMPLIANCE]), plant[PL_THERMAL] > 0.5,
-                      plant[PL_FAULTS] > 0.5, view_2d(arena, A_PARAMS, f8), view_2d(arena, A_FAULTS, f8),
-                      view_2d(arena, A_STATE, f8), inp[0], inp[1], inp[2], view_1d(arena, A_REPLACE, np.bool_),
-                      view_1d(arena, A_AMBIENT, f8), plant[PL_DT], int(plant[PL_SUBSTEPS]), out, 0, status,
-                      view_2d(arena, A_BACKUP, f8), work[0], work[1])
-    _post(out, status, inp, view_4d(arena, A_TABS, f8), view_2d(arena, A_EP, f8), view_2d(arena, A_CNT, i8), cfg,
-          view_4d(arena, A_RING, np.float32), view_2d(arena, A_OBS, np.float32), view_2d(arena, A_RES, f8), act,
-          view_1d(arena, A_MEASURED, f8), view_1d(arena, A_VALUES, f8))
+                      plant[PL_FAULTS] > 0.5, params, faults, state, inp[0], inp[1], inp[2], replace, ambient,
+                      plant[PL_DT], int(plant[PL_SUBSTEPS]), out, 0, status, backup, work[0], work[1])
+    _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act, measured, values)
+
+
+@njit(cache=True)
+def _step_batch_full(arena):
+    """`_step_batch` of a full-level engine: it compiles the full level's kernel only."""
+    (params, faults, state, backup, status, replace, ambient, inp, out, tabs, ep, cnt, cfg, ring, obs, res, act, work,
+     measured, values, plant) = _arena_views(arena)
+    _hold_action(inp, act, cfg)
+    advance_full_with_work(params, faults, state, inp[0], inp[1], inp[2], replace, ambient, plant[PL_DT],
+                           int(plant[PL_SUBSTEPS]), out, 0, status, backup, work[0], work[1])
+    _post(out, status, inp, tabs, ep, cnt, cfg, ring, obs, res, act, measured, values)
 
 
 @njit(cache=True)
@@ -372,6 +392,7 @@ class Engine:
         self._measured = np.zeros(NM)
         self._values = np.zeros(N_CHANNELS)
         self._plant_scalars = np.array([*self.plant._laws(), self.plant.dt_s, self._substeps], dtype=float)
+        self._full_level = self.plant.level.name == "full"
         self._pack()
 
     def __getstate__(self) -> dict[str, Any]:
@@ -503,7 +524,7 @@ class Engine:
     # ---- stepping ----
     def step(self) -> None:
         """Advance every sub-environment by one env step (inputs already in place)."""
-        _step_batch(self._arena)
+        (_step_batch_full if self._full_level else _step_batch)(self._arena)
         if self.history:
             d = self.config.step_samples
             for i in range(self.history):

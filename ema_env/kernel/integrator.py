@@ -650,10 +650,28 @@ def advance(friction_law, compliance_law, thermal_on, faults_on, params, faults,
 
 
 @njit(cache=True, error_model="numpy")
+def advance_full_with_work(params, faults, state, command_m, external_n, extra_torque_nm, replace_cascade,
+                           ambient_degc, dt_s, substeps, out, k_out, status, backup, x0_thermal, mu):
+    """`advance_with_work` at the full level only: it compiles the full level's loops and no other level's
+    (a first call compiles two hot loops instead of five)."""
+    rows = (_params_rows(params), _faults_rows(faults), _state_rows(state), _state_rows(backup), command_m,
+            external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status,
+            x0_thermal, mu)
+    if ambient_degc.shape[0] < NARROW_BATCH:
+        _run_full_narrow(*rows)
+    else:
+        _run_full(*rows)
+
+
+@njit(cache=True, error_model="numpy")
 def advance_with_work(friction_law, compliance_law, thermal_on, faults_on, params, faults, state, command_m,
                       external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out,
                       status, backup, x0_thermal, mu):
     """`advance` with its two (n,) float64 work arrays given (for callers that step often)."""
+    if compliance_law != COMPLIANCE_RIGID and friction_law != FRICTION_VISCOUS and faults_on:
+        advance_full_with_work(params, faults, state, command_m, external_n, extra_torque_nm, replace_cascade,
+                               ambient_degc, dt_s, substeps, out, k_out, status, backup, x0_thermal, mu)
+        return
     rows = (_params_rows(params), _faults_rows(faults), _state_rows(state), _state_rows(backup), command_m,
             external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status,
             x0_thermal, mu)
@@ -661,10 +679,5 @@ def advance_with_work(friction_law, compliance_law, thermal_on, faults_on, param
         _run_functional(*rows)
     elif friction_law == FRICTION_VISCOUS:
         _run_basic(*rows)
-    elif faults_on:
-        if ambient_degc.shape[0] < NARROW_BATCH:
-            _run_full_narrow(*rows)
-        else:
-            _run_full(*rows)
     else:
         _run_advanced(*rows)
