@@ -649,14 +649,22 @@ def advance(friction_law, compliance_law, thermal_on, faults_on, params, faults,
                       status, backup, np.empty(n), np.empty(n))
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _run_args(params, faults, state, command_m, external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s,
+              substeps, out, k_out, status, backup, x0_thermal, mu):
+    """The arguments of the `_run_*` loops: the 2-D arrays as tuples of owner-less rows, the rest as given."""
+    return (_params_rows(params), _faults_rows(faults), _state_rows(state), _state_rows(backup), command_m,
+            external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status,
+            x0_thermal, mu)
+
+
 @njit(cache=True, error_model="numpy")
 def advance_full_with_work(params, faults, state, command_m, external_n, extra_torque_nm, replace_cascade,
                            ambient_degc, dt_s, substeps, out, k_out, status, backup, x0_thermal, mu):
     """`advance_with_work` at the full level only: it compiles the full level's loops and no other level's
     (a first call compiles two hot loops instead of five)."""
-    rows = (_params_rows(params), _faults_rows(faults), _state_rows(state), _state_rows(backup), command_m,
-            external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status,
-            x0_thermal, mu)
+    rows = _run_args(params, faults, state, command_m, external_n, extra_torque_nm, replace_cascade, ambient_degc,
+                     dt_s, substeps, out, k_out, status, backup, x0_thermal, mu)
     if ambient_degc.shape[0] < NARROW_BATCH:
         _run_full_narrow(*rows)
     else:
@@ -672,9 +680,8 @@ def advance_with_work(friction_law, compliance_law, thermal_on, faults_on, param
         advance_full_with_work(params, faults, state, command_m, external_n, extra_torque_nm, replace_cascade,
                                ambient_degc, dt_s, substeps, out, k_out, status, backup, x0_thermal, mu)
         return
-    rows = (_params_rows(params), _faults_rows(faults), _state_rows(state), _state_rows(backup), command_m,
-            external_n, extra_torque_nm, replace_cascade, ambient_degc, dt_s, substeps, out, k_out, status,
-            x0_thermal, mu)
+    rows = _run_args(params, faults, state, command_m, external_n, extra_torque_nm, replace_cascade, ambient_degc,
+                     dt_s, substeps, out, k_out, status, backup, x0_thermal, mu)
     if compliance_law == COMPLIANCE_RIGID:
         _run_functional(*rows)
     elif friction_law == FRICTION_VISCOUS:
