@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse  # noqa: E402
 import datetime  # noqa: E402
-import hashlib  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import os
@@ -625,8 +624,11 @@ def machine_info() -> dict:
                                   "numba": numba.__version__, "ema_env": ema_env.__version__})
 
 
-def _kernel_source_sha256() -> str:
-    return hashlib.sha256((ROOT / "ema_env" / "kernel" / "integrator.py").read_bytes()).hexdigest()
+def _sources_hash() -> str:
+    """`ema_env.numba_cache.SOURCES_HASH`: a hash of all the package's sources and the numba version."""
+    from ema_env.numba_cache import SOURCES_HASH
+
+    return SOURCES_HASH
 
 
 def _si(value: float, unit: str = "") -> str:
@@ -723,7 +725,7 @@ def run_all(cfg: Config) -> dict:
     meta = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "dt_s": dt_s, "repeats": cfg.repeats, "cheap_repeats": cfg.cheap_repeats, "quick": cfg.quick,
             **machine_info(),
-            "kernel_source_sha256": _kernel_source_sha256(),
+            "sources_hash": _sources_hash(),
             "timing": "time.perf_counter, best of the repetitions after a warm-up; cpu_s is time.process_time "
                       "of the same repetition, cpu_share = cpu_s / wall_s"}
     t0 = time.perf_counter()

@@ -1,9 +1,13 @@
 """Write the speed tables of the top-level README and of benchmarks/README.md from the benchmarks' JSON
 results.
 
-Run after ``benchmarks/kernel_speed.py`` and ``benchmarks/env_speed.py``; it replaces what stands between
-the ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` markers of both files with the table each script
-renders from its own result file, so the README quotes only measured numbers.
+Run after ``benchmarks/kernel_speed.py``, ``benchmarks/env_speed.py`` and ``benchmarks/cold_start.py``; it
+replaces what stands between the ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` markers of both files
+with the table each script renders from its own result file, so the README quotes only measured numbers.
+A section whose result file does not exist yet is left as it is (with a note on stdout).
+
+    python benchmarks/update_readme.py                      # every section
+    python benchmarks/update_readme.py cold_start env_speed # only these
 """
 
 from __future__ import annotations
@@ -12,23 +16,32 @@ import json
 import re
 import sys
 from pathlib import Path
+from typing import Sequence
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+import cold_start  # noqa: E402
 import env_speed  # noqa: E402
 import kernel_speed  # noqa: E402
 
 SECTIONS = {
     "kernel_speed": (ROOT / "benchmarks" / "results" / "kernel_speed.json", kernel_speed.render_table),
     "env_speed": (ROOT / "benchmarks" / "results" / "env_speed.json", env_speed.render_table),
+    "cold_start": (ROOT / "benchmarks" / "results" / "cold_start.json", cold_start.render_table),
 }
 
 
-def update(readme: Path = ROOT / "README.md") -> None:
-    """Replace each marked section of ``readme`` with the table rendered from its JSON result."""
+def update(readme: Path = ROOT / "README.md", names: Sequence[str] | None = None) -> None:
+    """Replace each marked section of ``readme`` (those of ``names``, default all) with the table rendered
+    from its JSON result; skip, with a note, a section whose JSON does not exist."""
     text = readme.read_text()
     for name, (result_path, render) in SECTIONS.items():
+        if names is not None and name not in names:
+            continue
+        if not result_path.exists():
+            print(f"{readme.name}: section {name} left as it is ({result_path.relative_to(ROOT)} does not exist)")
+            continue
         table = render(json.loads(result_path.read_text())).strip()
         pattern = re.compile(rf"(<!-- {name}:start -->\n).*?(<!-- {name}:end -->)", re.S)
         if not pattern.search(text):
@@ -41,5 +54,9 @@ def update(readme: Path = ROOT / "README.md") -> None:
 READMES = (ROOT / "README.md", ROOT / "benchmarks" / "README.md")
 
 if __name__ == "__main__":
+    wanted = sys.argv[1:] or None
+    unknown = sorted(set(wanted or ()) - set(SECTIONS))
+    if unknown:
+        raise SystemExit(f"unknown sections {unknown}; known: {sorted(SECTIONS)}")
     for path in READMES:
-        update(path)
+        update(path, wanted)

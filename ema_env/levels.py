@@ -32,6 +32,11 @@ class Level:
     faults: bool
     description: str
 
+    @property
+    def laws(self) -> tuple[int, int, bool, bool]:
+        """The level's effect laws as the kernel takes them (indexed by `ema_env.kernel.layout.LAW_*`)."""
+        return self.friction_law, self.compliance_law, self.thermal, self.faults
+
 
 LEVELS: dict[str, Level] = {
     "functional": Level("functional", FRICTION_NONE, COMPLIANCE_RIGID, False, False,

@@ -34,9 +34,10 @@ from typing import Mapping
 
 import numpy as np
 
+from ema_env.jit import compiled
 from ema_env.params import EMAParams
 
-__all__ = ["MEASURED_CHANNELS", "DERIVED_CHANNELS", "OBSERVABLE_CHANNELS", "DEFAULT_NOISE_STD",
+__all__ = ["measured_sample", "MEASURED_CHANNELS", "DERIVED_CHANNELS", "OBSERVABLE_CHANNELS", "DEFAULT_NOISE_STD",
            "DEFAULT_RESOLUTION", "SensorModel", "normalisation"]
 
 #: Channels a real actuator measures, in the order of the sensor arrays.
@@ -75,6 +76,23 @@ DEFAULT_RESOLUTION: Mapping[str, float] = {
     "temperature_housing_degc": 0.01,
     "ambient_temperature_degc": 0.1,
 }
+
+
+@compiled
+def measured_sample(true_value: float, noise_std: float, resolution: float, standard_normal: float) -> float:
+    """One measured sample, ``q·rint((true + σ·n) / q)`` (no rounding when ``q = 0``), in the channel's unit.
+    The one formula of the sensor model: `SensorModel.measure` and the environments' compiled step call it."""
+    value = true_value + noise_std * standard_normal
+    if resolution > 0.0:
+        value = np.rint(value / resolution) * resolution
+    return value
+
+
+@compiled
+def _measure_samples(true_values, standard_normal, noise_std, resolution, out):
+    for k in range(true_values.shape[0]):
+        for c in range(true_values.shape[1]):
+            out[k, c] = measured_sample(true_values[k, c], noise_std[c], resolution[c], standard_normal[k, c])
 
 
 def _resolved(name: str, given: Mapping[str, float] | None, default: Mapping[str, float]) -> dict[str, float]:
@@ -132,13 +150,17 @@ class SensorModel:
     def measure(self, true_values: np.ndarray, standard_normal: np.ndarray, noise_scale: float = 1.0,
                 resolution_scale: float = 1.0) -> np.ndarray:
         """Measured samples from true ones (last axis: `MEASURED_CHANNELS`) and standard-normal draws of
-        the same shape. The environments apply exactly this formula in their compiled step."""
+        the same shape, through `measured_sample`, the formula the environments' compiled step applies."""
         true_values = np.asarray(true_values, dtype=float)
-        std = self.std_array(noise_scale)
-        q = self.resolution_array(resolution_scale)
-        noisy = true_values + std * np.asarray(standard_normal, dtype=float)
-        safe_q = np.where(q > 0.0, q, 1.0)
-        return np.where(q > 0.0, np.rint(noisy / safe_q) * safe_q, noisy)
+        z = np.broadcast_to(np.asarray(standard_normal, dtype=float), true_values.shape)
+        if true_values.shape[-1:] != (len(MEASURED_CHANNELS),):
+            raise ValueError(f"true_values must have {len(MEASURED_CHANNELS)} channels on its last axis "
+                             f"(MEASURED_CHANNELS), got shape {true_values.shape}")
+        flat_true = np.ascontiguousarray(true_values.reshape(-1, len(MEASURED_CHANNELS)))
+        out = np.empty_like(flat_true)
+        _measure_samples(flat_true, np.ascontiguousarray(z.reshape(flat_true.shape)),
+                         self.std_array(noise_scale), self.resolution_array(resolution_scale), out)
+        return out.reshape(true_values.shape)
 
 
 def normalisation(channel: str, params: EMAParams, stroke_m: float) -> tuple[float, float]:

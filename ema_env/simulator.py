@@ -1,8 +1,8 @@
 """Public simulation API: `simulate` for one scenario, `simulate_batch` for many, `BatchPlant` to step.
 
-All three drive the one compiled kernel (`ema_env.kernel.advance`). Inputs are given on the output grid
-t_k = k / output_rate_hz (callables are evaluated there) and held over each output interval, which the
-kernel splits into fixed RK4 steps of at most `DEFAULT_DT_S`.
+All three drive the one compiled kernel (`ema_env.kernel.ADVANCE`, one entry per level). Inputs are given
+on the output grid t_k = k / output_rate_hz (callables are evaluated there) and held over each output
+interval, which the kernel splits into fixed RK4 steps of at most `DEFAULT_DT_S`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Callable, Mapping, Sequence, Union
 import numpy as np
 
 from ema_env.faults import Fault, pack_faults
-from ema_env.kernel import CHANNELS, N_CHANNELS, N_STATES, advance, record_state
+from ema_env.kernel import ADVANCE, CHANNELS, N_CHANNELS, N_STATES, work_arrays
 from ema_env.kernel.layout import S_CONNECTED, S_STEPS, S_TEMP, S_X0
 from ema_env.levels import Level, get_level
 from ema_env.params import N_PARAMS, P_X0, EMAParams, pack_params
@@ -153,7 +153,7 @@ class BatchPlant:
         for i, a in enumerate(init):
             _check_real(f"initial_temperature_degc[{i}]", a, -100.0, 200.0)
         self.state = np.zeros((N_STATES, n))
-        self._backup = np.zeros((N_STATES, n))
+        self._backup, self._x0_thermal, self._mu = work_arrays(n)
         self.status = np.full(n, -1, dtype=np.int64)
         self._initial_temperature_degc = init
         self._no_out = np.empty((n, N_CHANNELS, 0))
@@ -206,15 +206,18 @@ class BatchPlant:
                 self.replace_cascade[i] = bool(replace_cascade[j])
         self._rest(idx)
 
-    def _laws(self) -> tuple[int, int, bool, bool]:
-        lv = self.level
-        return lv.friction_law, lv.compliance_law, lv.thermal, lv.faults
+    @property
+    def entry(self):
+        """The compiled kernel entry of the plant's level (`ema_env.kernel.ADVANCE`)."""
+        return ADVANCE[self.level.name]
 
     def record(self, command_m: np.ndarray, external_n: np.ndarray, extra_torque_nm: np.ndarray,
                out: np.ndarray, k: int) -> None:
         """Write the channels of the current states into ``out[:, :, k]`` (inputs: one value per scenario)."""
-        record_state(*self._laws(), self.params, self.faults, self.state, command_m, external_n,
-                     extra_torque_nm, self.replace_cascade, self.ambient_degc, self.dt_s, out, k)
+        row = lambda a: np.ascontiguousarray(a, dtype=float).reshape(1, self.n)  # noqa: E731
+        self.entry(self.params, self.faults, self.state, row(command_m), row(external_n), row(extra_torque_nm),
+                   self.replace_cascade, self.ambient_degc, self.dt_s, 1, out, k, self.status, self._backup,
+                   self._x0_thermal, self._mu, True)
 
     def advance(self, command_m: np.ndarray, external_n: np.ndarray, extra_torque_nm: np.ndarray,
                 substeps: int, out: np.ndarray | None = None, k_out: int = 0) -> None:
@@ -230,9 +233,9 @@ class BatchPlant:
     def advance_t(self, command_m: np.ndarray, external_n: np.ndarray, extra_torque_nm: np.ndarray,
                   substeps: int, out: np.ndarray | None = None, k_out: int = 0) -> None:
         """`advance` with time-major, C-contiguous float64 inputs of shape (n_intervals + 1, n): no copy."""
-        advance(*self._laws(), self.params, self.faults, self.state, command_m, external_n, extra_torque_nm,
-                self.replace_cascade, self.ambient_degc, self.dt_s, substeps,
-                self._no_out if out is None else out, k_out, self.status, self._backup)
+        self.entry(self.params, self.faults, self.state, command_m, external_n, extra_torque_nm, self.replace_cascade,
+                   self.ambient_degc, self.dt_s, substeps, self._no_out if out is None else out, k_out, self.status,
+                   self._backup, self._x0_thermal, self._mu, False)
 
 
 @dataclass

@@ -3,10 +3,11 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from numba import njit
+from numba import literal_unroll, njit
 
 import ema_env  # noqa: F401
-from ema_env.envs.arena import HEADER_FIELDS, Arena, view_1d, view_2d, view_3d, view_4d
+from ema_env.envs.arena import Arena, view_1d, view_2d, view_3d, view_4d
+from ema_env.envs.layout import SLOTS, arrays
 
 
 def _arrays():
@@ -78,30 +79,32 @@ def test_engine_arrays_stay_in_the_arena_when_it_is_repacked(env_id):
     first = eng._arena
     _grow_table(eng)
     assert eng._arena is not first
-    p = eng.plant
-    for a in (p.params, p.faults, p.state, p._backup, p.status, p.replace_cascade, p.ambient_degc, eng.inp, eng.out,
-              eng.tabs, eng.ep, eng.cnt, eng.cfg, eng.ring, eng.obs, eng.res, eng.act):
-        assert np.shares_memory(a, eng._arena)
+    for slot in SLOTS:
+        owner, attr = eng._slot_owner(slot.name)
+        assert np.shares_memory(getattr(owner, attr), eng._arena), slot.name
     action = envs[0].action_space.sample() * 0
     runs = [np.array([env.step(action)[0] for _ in range(40)]) for env in envs]
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
+@njit
+def _slot_pointers(arena):
+    pointers = []
+    for array in literal_unroll(arrays(arena)):
+        pointers.append(array.ctypes.data)
+    return pointers
+
+
 def test_engine_slots_are_the_arrays_compiled_code_reads():
-    """Slot A_x of an engine's arena is the array the engine calls x (the order `_step_batch` relies on)."""
-    from ema_env.envs import engine
+    """Each slot of `SLOTS` is, in compiled code (`arrays`), the array the engine (or its plant) holds under
+    that name, with the declared dtype and rank."""
     env = gym.make("ema_env/FaultTolerantControl-v0", duration_s=0.05)
     env.reset(seed=0)
     eng = env.unwrapped._engine
-    p = eng.plant
-    e = engine
-    slots = {e.A_PARAMS: p.params, e.A_FAULTS: p.faults, e.A_STATE: p.state, e.A_BACKUP: p._backup,
-             e.A_STATUS: p.status, e.A_REPLACE: p.replace_cascade, e.A_AMBIENT: p.ambient_degc, e.A_INP: eng.inp,
-             e.A_OUT: eng.out, e.A_TABS: eng.tabs, e.A_EP: eng.ep, e.A_CNT: eng.cnt, e.A_CFG: eng.cfg,
-             e.A_RING: eng.ring, e.A_OBS: eng.obs, e.A_RES: eng.res, e.A_ACT: eng.act, e.A_WORK: eng._work,
-             e.A_MEASURED: eng._measured, e.A_VALUES: eng._values, e.A_PLANT: eng._plant_scalars}
-    assert sorted(slots) == list(range(len(slots)))
-    header = eng._arena[:len(slots) * HEADER_FIELDS * 8].view(np.int64).reshape(len(slots), HEADER_FIELDS)
-    for slot, array in slots.items():
-        assert eng._arena.ctypes.data + header[slot, 0] == array.ctypes.data
-        assert tuple(header[slot, 1:1 + array.ndim]) == array.shape
+    pointers = _slot_pointers(eng._arena)
+    for slot, pointer in zip(SLOTS, pointers, strict=True):
+        owner, attr = eng._slot_owner(slot.name)
+        array = getattr(owner, attr)
+        assert array.ctypes.data == pointer, slot.name
+        assert array.dtype == slot.dtype and array.ndim == slot.ndim, slot.name
+    assert len(set(pointers)) == len(SLOTS)

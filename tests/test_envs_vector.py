@@ -1,9 +1,10 @@
-"""The native vector environments against Gymnasium's SyncVectorEnv, autoreset modes, one kernel call."""
+"""The native vector environments against Gymnasium's SyncVectorEnv, autoreset modes, two compiled calls a step."""
 
 from __future__ import annotations
 
 import copy
 import pickle
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -97,17 +98,21 @@ def test_make_vec_defaults_to_the_native_vector_env():
 
 
 @pytest.mark.parametrize("env_id", REGISTERED)
-def test_one_kernel_call_per_step(env_id, monkeypatch):
-    """Every vector step is one compiled call for the whole batch (kernel and bookkeeping), and nothing
-    else advances the plant."""
+def test_two_compiled_calls_per_step(env_id, monkeypatch):
+    """Every vector step is two compiled calls for the whole batch, the plant's kernel entry and the task's
+    pass, each on the engine's arena, and nothing else advances the plant."""
     calls = []
-    def counting(original):
+    def counting(kind, original):
         def counted(*args):
-            calls.append(args)
+            calls.append((kind, args))
             return original(*args)
         return counted
-    for name in ("_step_batch", "_step_batch_full"):
-        monkeypatch.setattr(engine_module, name, counting(getattr(engine_module, name)))
+    monkeypatch.setattr(engine_module, "PLANT_STEPS", {level: counting("plant", step)
+                                                       for level, step in engine_module.PLANT_STEPS.items()})
+    monkeypatch.setattr(engine_module, "TASKS", {
+        task: SimpleNamespace(pack=module.pack, post=counting("task", module.post),
+                              HOLDS_ACTION_TORQUE=module.HOLDS_ACTION_TORQUE)
+        for task, module in engine_module.TASKS.items()})
     for name in ("advance", "advance_t"):
         monkeypatch.setattr(BatchPlant, name, lambda *a, **k: pytest.fail("the env advanced the plant from Python"))
     venv = gym.make_vec(env_id, num_envs=16, duration_s=0.02)
@@ -115,8 +120,8 @@ def test_one_kernel_call_per_step(env_id, monkeypatch):
     for _ in range(30):                                  # through an autoreset at step 20
         venv.step(venv.action_space.sample())
     engine = venv.unwrapped._engine
-    assert engine.n == 16 and len(calls) == 30
-    assert all(len(args) == 1 and args[0] is engine._arena for args in calls)   # the whole batch's arena
+    assert engine.n == 16 and [kind for kind, _ in calls] == ["plant", "task"] * 30
+    assert all(len(args) == 1 and args[0] is engine._arena for _, args in calls)   # the whole batch's arena
 
 
 @pytest.mark.parametrize("env_id", REGISTERED)

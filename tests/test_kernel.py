@@ -35,11 +35,10 @@ def _varied_batch():
 
 def test_scenario_result_is_bit_identical_whatever_its_batch():
     """A scenario gives the same bits alone, in a batch, and at another position of a shuffled batch; the
-    batches are wider than `NARROW_BATCH`, so the tuned SIMD code and the narrow scalar code are compared."""
-    from ema_env.kernel.integrator import NARROW_BATCH
+    21 scenarios fill one interleaved pair of 8-lane SIMD groups and leave 5 to the scalar remainder loop,
+    so vector lanes, remainder and a run alone (scalar only) are compared."""
     params, faults, ambient = _varied_batch()
     params, faults, ambient = params * 3, faults * 3, ambient * 3
-    assert len(params) > NARROW_BATCH
     kwargs = dict(level="full", duration_s=0.8, position_command_m=STEP, external_force_n=LOAD, output_rate_hz=500.0)
     batch = ema_env.simulate_batch(params=params, faults=faults, ambient_temperature_degc=ambient, **kwargs)
     order = [3, 6, 0, 5, 1, 4, 2] + [7 + k for k in (5, 2, 13, 0, 9, 11, 1, 4, 7, 10, 3, 12, 8, 6)]

@@ -1,13 +1,26 @@
-"""The kernel's compiler pipeline: its code-generation hints reach LLVM and leave the arithmetic alone; and
-its owner-less array aliases."""
+"""The kernel's compiler pipelines: their code-generation hints reach LLVM and leave the arithmetic alone,
+the real batch loop is vectorised with them; and the kernel's owner-less array aliases."""
+
+import os
+import re
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
 from llvmlite import ir
 from numba import njit
 
-from ema_env.kernel.pipeline import INTERLEAVE_COUNT, PREFERRED_VECTOR_WIDTH_BITS, KernelCompiler, tune_ir_module
 from ema_env.kernel.views import unowned
+from ema_env.pipeline import (
+    INTERLEAVE_COUNT,
+    PREFERRED_VECTOR_WIDTH_BITS,
+    InlinedCompiler,
+    KernelCompiler,
+    inline_ir_module,
+    tune_ir_module,
+)
 
 
 def _loop_module() -> ir.Module:
@@ -29,11 +42,12 @@ def _loop_module() -> ir.Module:
     return module
 
 
-def test_tune_ir_module_marks_back_edges_and_vector_width():
+def test_tune_ir_module_marks_back_edges_vector_width_and_inlining():
     module = _loop_module()
     tune_ir_module(module)
     text = str(module)
     assert f'"prefer-vector-width"="{PREFERRED_VECTOR_WIDTH_BITS}"' in text
+    assert "alwaysinline" in text
     assert f'!{{ !"llvm.loop.interleave.count", i32 {INTERLEAVE_COUNT} }}' in text
     lines = text.splitlines()
     # only the loop's back edge carries the loop ID, not the entry's forward branch
@@ -64,6 +78,62 @@ def test_kernel_compiler_compiles_the_hints_and_the_same_arithmetic():
     assert f'"prefer-vector-width"="{PREFERRED_VECTOR_WIDTH_BITS}"' in llvm_ir
 
 
+def test_inline_ir_module_marks_functions_and_undoes_it():
+    module = _loop_module()
+    undo = inline_ir_module(module)
+    assert "alwaysinline" in str(module)
+    undo()
+    assert "alwaysinline" not in str(module)
+
+
+@njit(pipeline_class=InlinedCompiler)
+def _half(x):
+    return 0.5 * x
+
+
+@njit
+def _plain_half(x):
+    return 0.5 * x
+
+
+def test_inlined_compiler_marks_its_functions_alwaysinline():
+    assert _half(3.0) == _plain_half(3.0) == 1.5
+    assert "alwaysinline" in _half.inspect_llvm(_half.signatures[0])
+    assert "alwaysinline" not in _plain_half.inspect_llvm(_plain_half.signatures[0])
+
+
+_KERNEL_IR = textwrap.dedent("""
+    import re, sys
+    import numpy as np
+    import ema_env
+    from ema_env.kernel import batch
+    from ema_env.simulator import BatchPlant
+    plant = BatchPlant("full", ema_env.EMAParams.paper(), [[] for _ in range(4)], 20.0, 1e-4)
+    zeros = np.zeros((2, 4))
+    plant.advance_t(zeros, zeros, zeros, 1)
+    ir = batch.advance_full.inspect_llvm(batch.advance_full.signatures[0])
+    widths = sorted({int(w) for w in re.findall(r"<(\\d+) x double>", ir)})
+    print(len(re.findall(r"<\\d+ x double>", ir)), widths, ir.count('"llvm.loop.isvectorized"'),
+          ir.count('"llvm.loop.interleave.count"'), "noalias" in ir)
+""")
+
+
+def test_the_batch_loop_of_the_real_kernel_is_vectorised(tmp_path):
+    """The full level's entry, compiled afresh (numba shows no IR of cached code), holds the scenario loop
+    vectorised over doubles, with the vectoriser's and the interleave hint's loop metadata, and noalias
+    arguments."""
+    env = {**os.environ, "EMA_ENV_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", _KERNEL_IR], env=env, capture_output=True, text=True, timeout=300,
+                         check=True).stdout.split("\n")[-2]
+    m = re.fullmatch(r"(\d+) \[([\d, ]*)\] (\d+) (\d+) (True|False)", out)
+    assert m, out
+    n_vector_ops, widths, vectorised, interleaved, noalias = m.groups()
+    assert int(n_vector_ops) > 500                        # the RK4 step itself, not a stray vector move
+    assert min(int(w) for w in widths.split(",")) >= 2
+    assert int(vectorised) >= 1 and int(interleaved) >= 1
+    assert noalias == "True"
+
+
 @njit
 def _write_through_unowned_rows(a, row, value):
     alias = unowned(a)
@@ -84,7 +154,7 @@ def test_unowned_alias_is_its_array():
 
 def test_a_hint_that_llvm_rejects_is_taken_back_with_a_warning(monkeypatch):
     """If a future llvmlite/LLVM rejects the tuned IR, the function compiles without the hints."""
-    import ema_env.kernel.pipeline as pipeline
+    import ema_env.pipeline as pipeline
 
     def broken_tune(module):
         functions = [f for f in module.functions if not f.is_declaration]
@@ -100,3 +170,12 @@ def test_a_hint_that_llvm_rejects_is_taken_back_with_a_warning(monkeypatch):
 
     with pytest.warns(RuntimeWarning, match="code-generation hints skipped"):
         assert twice(1.5) == 3.0
+
+
+def test_a_numba_without_noalias_is_warned_about():
+    code = ("import warnings; warnings.simplefilter('error')\n"
+            "from numba.core.compiler import Flags\n"
+            "del Flags.noalias\n"
+            "import ema_env.pipeline\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0 and "has no 'noalias' compiler flag" in done.stderr

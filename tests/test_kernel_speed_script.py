@@ -39,7 +39,7 @@ def test_meta_records_machine_and_step(quick_run: tuple[dict, str]) -> None:
     meta = result["meta"]
     assert meta["quick"] is True
     assert _positive(meta["dt_s"]) and _positive(meta["repeats"]) and _positive(meta["total_runtime_s"])
-    for key in ("date", "platform", "cpu_model", "python", "kernel_source_sha256"):
+    for key in ("date", "platform", "cpu_model", "python", "sources_hash"):
         assert isinstance(meta[key], str) and meta[key], key
     for key in ("numba", "numpy", "scipy", "ema_env"):
         assert isinstance(meta["versions"][key], str) and meta["versions"][key], key

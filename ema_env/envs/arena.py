@@ -18,9 +18,11 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.core import cgutils, config
 from numba.extending import intrinsic
+
+from ema_env.jit import internal
 
 __all__ = ["Arena", "HEADER_FIELDS", "view_as", "view_1d", "view_2d", "view_3d", "view_4d"]
 
@@ -98,31 +100,31 @@ else:
                        "an owner (compiled code only).")
 
 
-@njit(cache=True, inline="always")
+@internal
 def _field(buffer, slot, k):
     return view_as(buffer, 0, ((slot + 1) * HEADER_FIELDS,), np.int64)[slot * HEADER_FIELDS + k]
 
 
-@njit(cache=True, inline="always")
+@internal
 def view_1d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 1-D ``dtype`` array (compiled code; ``dtype`` a numpy scalar type)."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1),), dtype)
 
 
-@njit(cache=True, inline="always")
+@internal
 def view_2d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 2-D ``dtype`` array."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1), _field(buffer, slot, 2)), dtype)
 
 
-@njit(cache=True, inline="always")
+@internal
 def view_3d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 3-D ``dtype`` array."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1), _field(buffer, slot, 2),
                                                       _field(buffer, slot, 3)), dtype)
 
 
-@njit(cache=True, inline="always")
+@internal
 def view_4d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 4-D ``dtype`` array."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1), _field(buffer, slot, 2),

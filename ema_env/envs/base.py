@@ -11,7 +11,8 @@ from gymnasium import spaces
 from ema_env.faults import FAULT_CLASSES
 
 from .config import FD, TaskConfig
-from .engine import R_REWARD, R_TERM, R_TRUNC, Engine, check_episode_seed, new_episode_seed
+from .engine import Engine, check_episode_seed, new_episode_seed
+from .layout import RES
 
 __all__ = ["EMAEnv", "check_options", "discrete_action_error", "box_action_error"]
 
@@ -82,10 +83,10 @@ class EMAEnv(gym.Env):
         eng = self._engine
         eng.step()
         v = eng.res_head0.tolist()
-        terminated = v[R_TERM] > 0.5
-        truncated = v[R_TRUNC] > 0.5
+        terminated = v[RES.terminated] > 0.5
+        truncated = v[RES.truncated] > 0.5
         self._done = terminated or truncated
-        return eng.obs0.copy(), v[R_REWARD], terminated, truncated, eng.info(0, v)
+        return eng.obs0.copy(), v[RES.reward], terminated, truncated, eng.info(0, v)
 
     def _not_running(self) -> None:
         raise RuntimeError("the episode is over: call reset() before step()" if self._started else

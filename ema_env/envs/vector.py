@@ -20,9 +20,10 @@ from ema_env.faults import FAULT_CLASSES
 
 from .base import N_CLASSES, check_options
 from .config import FD, TaskConfig
-from .engine import K_SKIP, Engine, check_episode_seed, new_episode_seed
+from .engine import Engine, check_episode_seed, new_episode_seed
 from .fault_detection import fault_detection_config
 from .fault_tolerant_control import fault_tolerant_control_config
+from .layout import CNT
 
 __all__ = ["EMAVectorEnv", "FaultDetectionVectorEnv", "FaultTolerantControlVectorEnv", "RENDERED_ENVS"]
 
@@ -184,7 +185,7 @@ class EMAVectorEnv(VectorEnv):
         if restart is not None:
             idx = np.flatnonzero(restart)
             eng.start(idx, [self._episode_seed(i) for i in idx.tolist()])
-            eng.cnt[:, K_SKIP] = 0
+            eng.cnt[:, CNT.skip] = 0
         rewards = eng.rewards.copy()
         terminated = eng.terminated
         truncated = eng.truncated

@@ -1,8 +1,15 @@
-"""Named layout of the kernel's arrays: state vector, fault slots, effect-law codes, output channels."""
+"""Named layout of the kernel's arrays and tuples: state vector, fault slots, effect-law codes, output channels,
+and the named tuples the one-scenario model passes between its functions."""
+
+from collections import namedtuple
 
 # ---- effect laws, chosen per batch by the model level ----
 FRICTION_NONE, FRICTION_VISCOUS, FRICTION_KARAM = 0, 1, 2
 COMPLIANCE_RIGID, COMPLIANCE_LINEAR, COMPLIANCE_BACKLASH = 0, 1, 2
+#: A level's laws are the tuple (friction law, compliance law, thermal port on, faults on), indexed by these.
+#: A plain tuple of constants, so that numba types it by value and compiles one copy of the model per level
+#: with its branches folded (a named tuple would be typed by its fields' types only).
+LAW_FRICTION, LAW_COMPLIANCE, LAW_THERMAL, LAW_FAULTS = range(4)
 
 # ---- state vector of one scenario (all SI; energies are running integrals) ----
 (S_THETA,          # rotor/nut angle [rad]
@@ -72,3 +79,17 @@ ABSURD_VELOCITY_M_S = 1.0e3
 ABSURD_OMEGA_RAD_S = 1.0e6
 ABSURD_TORQUE_NM = 1.0e6
 ABSURD_TEMPERATURE_DEGC = 1.0e4
+
+# ---- named tuples of the one-scenario model (`ema_env.kernel.model`); compiled code reads them by name ----
+#: The integrated states of one scenario at an RK4 stage [rad, rad/s, m, m/s, N·m, N·m/s, °C].
+Stage = namedtuple("Stage", "theta omega x v torque torque_rate temp_degc")
+#: The inputs of one scenario, held over an output interval.
+Inputs = namedtuple("Inputs", "command_m external_n extra_torque_nm replace_cascade ambient_degc")
+#: The slow modulations of one scenario, held over a step: effective x0 [m] (eqs. 16, 18), jam force [N]
+#: (eq. 17), cooling factor [-], connection (0.0 after a free-run) and friction factor μ̃_f(Θ) (eq. 15).
+Modulation = namedtuple("Modulation", "backlash_m jam_n cooling_factor connected friction_factor")
+#: What `ema_env.kernel.model.derivatives` returns: the time derivatives of the `Stage` states, the
+#: powers of the energy balance [W] and the algebraic signals recorded as channels.
+Rates = namedtuple("Rates", "d_theta d_omega d_x d_v d_torque d_torque_rate d_temp power_motor_w power_external_w "
+                            "power_friction_w power_damping_w speed_ref_rad_s torque_ref_nm force_transmitted_n "
+                            "force_friction_n")

@@ -16,22 +16,22 @@ Choices where the printed equations are ambiguous (documented in docs/model.md a
   keep eq. 11 (the parameter is x0) and report k_e·|x0|.
 """
 
-from numba import njit
+from ema_env.jit import compiled
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def linear_elastic_force_n(deformation_m: float, stiffness_n_per_m: float) -> float:
     """Pure spring F_e = k_e·x_e [N] (eqs. 5 and 9)."""
     return stiffness_n_per_m * deformation_m
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def linear_damping_force_n(deformation_rate_m_s: float, damping_n_s_per_m: float) -> float:
     """Linear damper F_d = d_e·v_e [N] (eq. 6)."""
     return damping_n_s_per_m * deformation_rate_m_s
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def elastic_force_n(deformation_m: float, backlash_m: float, stiffness_n_per_m: float) -> float:
     """Elastic force with backlash (x0 > 0), pure spring (x0 = 0) or preload (x0 < 0) [N] (eqs. 9-12)."""
     band = abs(backlash_m)
@@ -44,7 +44,7 @@ def elastic_force_n(deformation_m: float, backlash_m: float, stiffness_n_per_m: 
     return stiffness_n_per_m * (deformation_m + backlash_m)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def contact_damping_force_n(deformation_m: float, deformation_rate_m_s: float, backlash_m: float,
                             damping_n_s_per_m: float, elastic_n: float) -> float:
     """Contact-aware damping of eq. 13 (non-attractive form, see module docstring) [N]."""
@@ -59,7 +59,7 @@ def contact_damping_force_n(deformation_m: float, deformation_rate_m_s: float, b
     return min(-elastic_n, viscous)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def elastic_energy_j(deformation_m: float, backlash_m: float, stiffness_n_per_m: float) -> float:
     """Energy stored by the elastic law of eqs. 9-12, the integral of F_e over x_r from 0 [J]."""
     ax = abs(deformation_m)
@@ -73,13 +73,13 @@ def elastic_energy_j(deformation_m: float, backlash_m: float, stiffness_n_per_m:
     return stiffness_n_per_m * (a * a + 0.5 * (ax * ax - a * a) + a * (ax - a))
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def damping_power_w(damping_n: float, deformation_rate_m_s: float) -> float:
     """Power dissipated by the compliance damping P_d = F_d·v_e [W] (eq. 14)."""
     return damping_n * deformation_rate_m_s
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def flank_contact_load_n(transmitted_n: float, backlash_m: float, stiffness_n_per_m: float) -> float:
     """Sum of the magnitudes of the flank contact forces [N]: max(|F_L|, 2·k_e·|x0|) with preload
     (x0 < 0), |F_L| otherwise. With preload inside the band the flanks carry k_e·(|x0| ± x_r)."""

@@ -1,10 +1,10 @@
 """Actuator control electronics and drive (paper Fig. 11): P position loop with speed limit, P speed loop
 with torque limit, and the power drive + motor as a 2nd-order torque loop."""
 
-from numba import njit
+from ema_env.jit import compiled
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def clip(value: float, limit: float) -> float:
     """Saturate ``value`` to [−limit, limit]."""
     if value > limit:
@@ -14,14 +14,14 @@ def clip(value: float, limit: float) -> float:
     return value
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def speed_reference_rad_s(command_m: float, position_m: float, gain_rad_s_per_m: float,
                           speed_limit_rad_s: float) -> float:
     """Position loop G_p: ω_ref = sat(K_p·(x_c − x_s), ω_lim) [rad/s]."""
     return clip(gain_rad_s_per_m * (command_m - position_m), speed_limit_rad_s)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def torque_reference_nm(speed_ref_rad_s: float, omega_rad_s: float, gain_nm_s_per_rad: float,
                         torque_limit_nm: float, extra_torque_nm: float, replace_cascade: bool) -> float:
     """Speed loop G_v: C_ref = sat(K_v·(ω_ref − ω_m) + C_extra, C_lim) [N·m].
@@ -34,7 +34,7 @@ def torque_reference_nm(speed_ref_rad_s: float, omega_rad_s: float, gain_nm_s_pe
     return clip(gain_nm_s_per_rad * (speed_ref_rad_s - omega_rad_s) + extra_torque_nm, torque_limit_nm)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def torque_loop_acceleration_nm_s2(torque_nm: float, torque_rate_nm_s: float, torque_ref_nm: float,
                                    damping: float, omega_rad_s: float) -> float:
     """2nd-order current/torque loop: C̈ = ω_i²·(C_ref − C) − 2·ξ_i·ω_i·Ċ [N·m/s²]."""

@@ -1,9 +1,9 @@
 """Time laws of the faults: how far a fault has developed at a time, and the wear law of eq. 18."""
 
-from numba import njit
+from ema_env.jit import compiled
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def fault_progress(time_s: float, onset_s: float, ramp_s: float) -> float:
     """Fraction of a fault's full magnitude reached at ``time_s`` [-]: 0 before onset, then a linear
     growth over ``ramp_s`` (a step when ``ramp_s`` is 0), then 1."""
@@ -14,7 +14,7 @@ def fault_progress(time_s: float, onset_s: float, ramp_s: float) -> float:
     return min((time_s - onset_s) / ramp_s, 1.0)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def worn_backlash_m(backlash_m: float, wear_m: float) -> float:
     """Free-play from wear, x0* = x0 + x_w [m] (eq. 18)."""
     return backlash_m + wear_m

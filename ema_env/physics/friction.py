@@ -9,12 +9,11 @@ The printed eq. 7 places sgn(v_r) on the load term only. We apply the whole brac
 opposes the sliding velocity, which is what a dissipative friction requires (eq. 8 power ≥ 0).
 """
 
-from numba import njit
-
+from ema_env.jit import compiled
 from ema_env.physics.numerics import exp_neg
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def sign(x: float) -> float:
     """sgn(x) with sgn(0) = 0."""
     if x > 0.0:
@@ -24,13 +23,13 @@ def sign(x: float) -> float:
     return 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def viscous_friction_n(velocity_m_s: float, viscous_n_s_per_m: float) -> float:
     """Linear viscous friction F_f = f_v·v_r [N] (eq. 4)."""
     return viscous_n_s_per_m * velocity_m_s
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def karam_friction_magnitude_n(velocity_m_s: float, load_n: float, contact_load_n: float, direction: float,
                                coulomb_n: float, stribeck_n: float, stribeck_velocity_m_s: float,
                                mean_coeff: float, quadrant_coeff: float) -> float:
@@ -47,7 +46,7 @@ def karam_friction_magnitude_n(velocity_m_s: float, load_n: float, contact_load_
             + mean_coeff * contact_load_n + quadrant_coeff * abs(load_n) * sign(load_n * direction))
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def karam_breakaway_magnitude_n(load_n: float, contact_load_n: float, direction: float, coulomb_n: float,
                                 stribeck_n: float, stribeck_velocity_m_s: float, stick_velocity_m_s: float,
                                 mean_coeff: float, quadrant_coeff: float) -> float:
@@ -64,14 +63,14 @@ def karam_breakaway_magnitude_n(load_n: float, contact_load_n: float, direction:
             + mean_coeff * contact_load_n + quadrant_coeff * abs(load_n) * sign(load_n * direction))
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def table_segment_increment(temperature_degc: float, t_low_degc: float, t_high_degc: float,
                             slope_per_k: float) -> float:
     """Share of one table segment [t_low, t_high] of slope ``slope_per_k`` in the factor at a temperature."""
     return slope_per_k * min(max(temperature_degc - t_low_degc, 0.0), t_high_degc - t_low_degc)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def temperature_friction_factor(temperature_degc: float, table_degc, table_factor) -> float:
     """Friction factor μ̃_f(Θ) of eq. 15: linear interpolation in a table, constant outside it [-].
 
@@ -85,13 +84,13 @@ def temperature_friction_factor(temperature_degc: float, table_degc, table_facto
     return factor
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def jammed_friction_magnitude_n(friction_magnitude_n: float, jam_force_n: float) -> float:
     """Friction with a jam as an added stiction force, F_f* = F_jam + F_f [N] (eq. 17)."""
     return jam_force_n + friction_magnitude_n
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def friction_power_w(friction_force_n: float, velocity_m_s: float) -> float:
     """Power dissipated by friction P_f = F_f·v_r [W] (eq. 8); ≥ 0 when F_f opposes v_r."""
     return friction_force_n * velocity_m_s

@@ -3,7 +3,8 @@ SIMD lane and in scalar code (a library exp may differ by an ulp between its vec
 which would make a scenario's result depend on its position in the batch)."""
 
 import numpy as np
-from numba import njit
+
+from ema_env.jit import compiled
 
 _EXP_STEPS_PER_UNIT = 256.0
 _EXP_U_MAX = 64.0
@@ -12,7 +13,7 @@ _EXP_U_MAX = 64.0
 EXP_NEG_TABLE = np.exp(-np.arange(int(_EXP_U_MAX * _EXP_STEPS_PER_UNIT) + 1) / _EXP_STEPS_PER_UNIT)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def exp_neg(u: float) -> float:
     """e^(−u) for u ≥ 0, within 4e-16 relative of math.exp; u > 64 returns e^(−64) (< 2e-28).
 

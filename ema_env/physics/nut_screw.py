@@ -1,15 +1,15 @@
 """Perfect nut-screw: a rotary-to-linear power transformer of ratio 2π/p (eqs. 1-2)."""
 
-from numba import njit
+from ema_env.jit import compiled
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def screw_force_n(torque_nm: float, ratio_m_per_rad: float) -> float:
     """Axial force from a torque on the nut, F_s = (2π/p)·C_m [N] (eq. 1)."""
     return torque_nm * (1.0 / ratio_m_per_rad)
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def screw_velocity_m_s(omega_rad_s: float, ratio_m_per_rad: float) -> float:
     """Axial screw velocity from the nut speed, v_s = (p/2π)·ω_m [m/s] (eq. 2)."""
     return ratio_m_per_rad * omega_rad_s
