@@ -222,7 +222,8 @@ def _pair(owner: str, name: str, value: object, low: float, strict: bool = False
 @dataclass(frozen=True)
 class MissionDistribution:
     """Distribution of an episode's mission. Ranges are (low, high) pairs drawn uniformly. Defaults keep
-    every command within ±40 mm of a ±50 mm stroke, below 80 % of the speed limit (except steps, which
+    every command within ±40 mm, clipped to ±50 mm (10 mm inside the ±60 mm end-stops of
+    `ema_env.params.EndStopParams`), below 80 % of the speed limit (except steps, which
     the position loop rate-limits itself) and the total air load below 2/3 of the motor's force capacity,
     so that a healthy actuator tracks every mission and a fault is what changes the behaviour."""
 
@@ -232,8 +233,9 @@ class MissionDistribution:
     """Relative weights of ``kinds`` (``None``: uniform)."""
     amplitude_m: tuple[float, float] = (0.005, 0.04)
     """Largest command excursion from neutral [m]."""
-    stroke_m: float = 0.05
-    """Half-stroke of the actuator [m]; the command is clipped to ±stroke_m."""
+    stop_clearance_m: float = 0.01
+    """Distance kept between the commands and the end-stops [m]: the command is clipped to ±(half-stroke −
+    clearance), the half-stroke being the actuator's (`EndStopParams.half_stroke_m`)."""
     max_speed_fraction: float = 0.8
     """Largest command rate as a fraction of the actuator's speed limit ω_lim·r (≈ 0.127 m/s)."""
     frequency_hz: tuple[float, float] = (0.1, 2.0)
@@ -268,12 +270,10 @@ class MissionDistribution:
                     not math.isfinite(_finite(f"{owner}.kind_weights", v)) or v < 0 for v in w) or sum(w) <= 0:
                 raise ValueError(f"{owner}.kind_weights must be one weight >= 0 per kind with a positive sum, "
                                  f"got {w!r}")
-        stroke = _finite(f"{owner}.stroke_m", self.stroke_m)
-        if stroke <= 0:
-            raise ValueError(f"{owner}.stroke_m must be > 0, got {self.stroke_m!r}")
-        lo, hi = _pair(owner, "amplitude_m", self.amplitude_m, 0.0, strict=True)
-        if hi > stroke:
-            raise ValueError(f"{owner}.amplitude_m must stay within the stroke ({stroke} m), got {self.amplitude_m!r}")
+        clearance = _finite(f"{owner}.stop_clearance_m", self.stop_clearance_m)
+        if clearance < 0:
+            raise ValueError(f"{owner}.stop_clearance_m must be >= 0, got {self.stop_clearance_m!r}")
+        _pair(owner, "amplitude_m", self.amplitude_m, 0.0, strict=True)
         f = _finite(f"{owner}.max_speed_fraction", self.max_speed_fraction)
         if not 0 < f <= 1:
             raise ValueError(f"{owner}.max_speed_fraction must be in (0, 1], got {self.max_speed_fraction!r}")
@@ -292,9 +292,21 @@ class MissionDistribution:
         _pair(owner, "gust_duration_s", self.gust_duration_s, 0.0, strict=True)
         _pair(owner, "turbulence_n", self.turbulence_n, 0.0)
 
-    def sample(self, rng: np.random.Generator, duration_s: float, max_speed_m_s: float) -> Mission:
+    def command_limit_m(self, half_stroke_m: float) -> float:
+        """Largest |command| [m] for an actuator of half-stroke ``half_stroke_m`` [m]; ValueError if the
+        drawn amplitudes do not fit in it."""
+        limit = float(half_stroke_m) - self.stop_clearance_m
+        if not limit > 0.0 or self.amplitude_m[1] > limit:
+            raise ValueError(f"MissionDistribution.amplitude_m must stay within the command stroke of ±{limit} m "
+                             f"(half-stroke {half_stroke_m} m − stop_clearance_m {self.stop_clearance_m} m), got "
+                             f"{self.amplitude_m!r}")
+        return limit
+
+    def sample(self, rng: np.random.Generator, duration_s: float, max_speed_m_s: float,
+               half_stroke_m: float) -> Mission:
         """Draw one mission of ``duration_s`` [s] from ``rng`` for an actuator of speed limit
-        ``max_speed_m_s`` [m/s]."""
+        ``max_speed_m_s`` [m/s] and half-stroke ``half_stroke_m`` [m] (`EndStopParams.half_stroke_m`)."""
+        limit = self.command_limit_m(half_stroke_m)
         u = lambda r: float(r[0] + (r[1] - r[0]) * rng.random())
         w = np.ones(len(self.kinds)) if self.kind_weights is None else np.asarray(self.kind_weights, float)
         kind = self.kinds[min(int(np.searchsorted(np.cumsum(w) / w.sum(), rng.random(), side="right")),
@@ -340,7 +352,7 @@ class MissionDistribution:
             phases = 2.0 * math.pi * rng.random(n)
             terms.append(("band_limited", {"frequencies_hz": freqs, "amplitudes": amps, "phases_rad": phases,
                                            "fade_in_s": 0.5}))
-        command = Composite(tuple(terms), limit=float(self.stroke_m))
+        command = Composite(tuple(terms), limit=limit)
         # air load: spring + bias + turbulence + gusts
         stiffness = u(self.aero_stiffness_n_per_m)
         load_terms: list[tuple[str, dict[str, Any]]] = [("step", {"amplitude": u(self.load_bias_n),

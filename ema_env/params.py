@@ -22,6 +22,7 @@ __all__ = [
     "MPTParams",
     "ThermalParams",
     "LoadParams",
+    "EndStopParams",
     "EMAParams",
     "pack_params",
     "N_PARAMS",
@@ -219,6 +220,31 @@ class LoadParams:
 
 
 @dataclass(frozen=True)
+class EndStopParams:
+    """Mechanical end-stops of the rod: the stroke and the stops' contact law (`ema_env.physics.end_stops`).
+
+    The paper models none (its missions stay inside the stroke). Without them a surface whose transmission
+    has run free travels as far as the air load pushes it. The values are ours: the stroke leaves 10 mm
+    beyond the ±50 mm of the commands (`ema_env.missions.MissionDistribution`) and the paper's 50 mm
+    trapezoid of Fig. 17, so that no reproduced figure touches the stops.
+    """
+
+    half_stroke_m: float = 0.060
+    """Travel of the rod from neutral to either stop [m]."""
+    stiffness_n_per_m: float = 1.0e9
+    """Contact stiffness of a stop [N/m]: the saturated motor (≈ 25 kN) presses it in by 25 µm, and the
+    contact mode of the 601 kg rod + surface (with k_e in parallel, ≈ 1500 rad/s) stays 19× below RK4's
+    stability limit at the default step of 1e-4 s."""
+    damping_n_s_per_m: float = 7.8e5
+    """Contact damping of a stop [N·s/m]: damping ratio ≈ 0.5 of that contact mode, so that a rod hitting
+    a stop at full speed stops without rebound chatter."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _check_positive("EndStopParams", f.name, getattr(self, f.name))
+
+
+@dataclass(frozen=True)
 class EMAParams:
     """All physical parameters of the actuator. Frozen; change with `dataclasses.replace`."""
 
@@ -227,10 +253,11 @@ class EMAParams:
     mpt: MPTParams = field(default_factory=MPTParams)
     thermal: ThermalParams = field(default_factory=ThermalParams)
     load: LoadParams = field(default_factory=LoadParams)
+    stops: EndStopParams = field(default_factory=EndStopParams)
 
     def __post_init__(self) -> None:
         for name, cls in (("controller", ControllerParams), ("drive", DriveParams), ("mpt", MPTParams),
-                          ("thermal", ThermalParams), ("load", LoadParams)):
+                          ("thermal", ThermalParams), ("load", LoadParams), ("stops", EndStopParams)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"EMAParams.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
 
@@ -278,16 +305,15 @@ class EMAParams:
 (P_KP, P_KV, P_OMEGA_LIM, P_TORQUE_LIM,
  P_CL_ZETA, P_CL_OMEGA,
  P_J, P_RATIO, P_MASS, P_FV, P_FCL, P_FST, P_VST, P_A, P_B, P_VSTICK, P_K, P_D, P_X0,
- P_ALPHA_X, P_TREF, P_HEATCAP, P_COND) = range(23)
-P_TTAB = 23                                   # N_TEMPERATURE_POINTS temperatures [°C]
+ P_ALPHA_X, P_TREF, P_HEATCAP, P_COND, P_STROKE, P_STOP_K, P_STOP_D) = range(26)
+P_TTAB = 26                                   # N_TEMPERATURE_POINTS temperatures [°C]
 P_FTAB = P_TTAB + N_TEMPERATURE_POINTS        # N_TEMPERATURE_POINTS friction factors [-]
-P_FSLOPE = P_FTAB + N_TEMPERATURE_POINTS      # N_TEMPERATURE_POINTS - 1 segment slopes [1/K] (derived)
-N_PARAMS = P_FSLOPE + N_TEMPERATURE_POINTS - 1
+N_PARAMS = P_FTAB + N_TEMPERATURE_POINTS
 
 
 def pack_params(params: EMAParams) -> np.ndarray:
     """Pack one parameter set into the kernel's float64 vector (layout: the ``P_*`` constants)."""
-    c, d, m, th = params.controller, params.drive, params.mpt, params.thermal
+    c, d, m, th, st = params.controller, params.drive, params.mpt, params.thermal, params.stops
     vec = np.empty(N_PARAMS, dtype=np.float64)
     vec[P_KP] = c.position_gain_rad_s_per_m
     vec[P_KV] = c.speed_gain_nm_s_per_rad
@@ -312,8 +338,9 @@ def pack_params(params: EMAParams) -> np.ndarray:
     vec[P_TREF] = m.reference_temperature_degc
     vec[P_HEATCAP] = th.heat_capacity_j_per_k
     vec[P_COND] = th.conductance_w_per_k
+    vec[P_STROKE] = st.half_stroke_m
+    vec[P_STOP_K] = st.stiffness_n_per_m
+    vec[P_STOP_D] = st.damping_n_s_per_m
     vec[P_TTAB:P_TTAB + N_TEMPERATURE_POINTS] = m.friction_temperature_degc
     vec[P_FTAB:P_FTAB + N_TEMPERATURE_POINTS] = m.friction_temperature_factor
-    vec[P_FSLOPE:P_FSLOPE + N_TEMPERATURE_POINTS - 1] = (np.diff(m.friction_temperature_factor)
-                                                         / np.diff(m.friction_temperature_degc))
     return vec

@@ -166,10 +166,10 @@ class SensorModel:
 def normalisation(channel: str, params: EMAParams, stroke_m: float) -> tuple[float, float]:
     """Offset and scale of an observable channel: observation = (value − offset) / scale.
 
-    Positions over the half-stroke, motor speed over its limit, torques over the torque limit,
-    temperatures over the aircraft envelope (housing −50…150 °C and ambient −40…70 °C to ±1), tracking
-    error over 10 mm (about the lag of the position loop at full speed) and transmission deflection over
-    1 mm (the largest free-play of the default wear distribution).
+    Positions over the half-stroke ``stroke_m`` (the end-stops at ±1), motor speed over its limit, torques
+    over the torque limit, temperatures over the aircraft envelope (housing −50…150 °C and ambient −40…70 °C
+    to ±1), tracking error over 10 mm (about the lag of the position loop at full speed) and transmission
+    deflection over 1 mm (the largest free-play of the default wear distribution).
     """
     if channel in ("position_command_m", "x_surface_m", "x_motor_m"):
         return 0.0, stroke_m

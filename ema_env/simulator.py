@@ -27,7 +27,7 @@ DEFAULT_DT_S = 1.0e-4
 
 #: Keys of the energy balance, all in joules over the whole run.
 ENERGY_KEYS = ("motor_work_j", "external_work_j", "compliance_modulation_j", "friction_loss_j",
-               "damping_loss_j", "kinetic_change_j", "spring_change_j", "balance_residual_j")
+               "damping_loss_j", "end_stop_loss_j", "kinetic_change_j", "spring_change_j", "balance_residual_j")
 
 Signal = Union[float, Callable[[np.ndarray], np.ndarray], Sequence[float], np.ndarray]
 
@@ -258,12 +258,13 @@ class BatchTrajectory:
             "compliance_modulation_j": get("compliance_modulation_j")[:, -1] - get("compliance_modulation_j")[:, 0],
             "friction_loss_j": get("friction_loss_j")[:, -1] - get("friction_loss_j")[:, 0],
             "damping_loss_j": get("damping_loss_j")[:, -1] - get("damping_loss_j")[:, 0],
+            "end_stop_loss_j": get("end_stop_loss_j")[:, -1] - get("end_stop_loss_j")[:, 0],
             "kinetic_change_j": get("kinetic_energy_j")[:, -1] - get("kinetic_energy_j")[:, 0],
             "spring_change_j": get("spring_energy_j")[:, -1] - get("spring_energy_j")[:, 0],
         }
         e["balance_residual_j"] = (e["motor_work_j"] + e["external_work_j"] + e["compliance_modulation_j"]
-                                   - e["friction_loss_j"] - e["damping_loss_j"] - e["kinetic_change_j"]
-                                   - e["spring_change_j"])
+                                   - e["friction_loss_j"] - e["damping_loss_j"] - e["end_stop_loss_j"]
+                                   - e["kinetic_change_j"] - e["spring_change_j"])
         self.energy = e
 
     @property

@@ -77,7 +77,8 @@ def test_free_run_books_released_spring_energy_as_modulation():
     healthy = ema_env.simulate(**kw)
     traj = ema_env.simulate(**kw, faults=[FreeRun(onset)])
     t = traj.t_s
-    assert np.all(traj["spring_energy_j"][t > onset + 1e-9] == 0.0)   # the sample at onset may precede it
+    free = (t > onset + 1e-9) & (np.abs(traj["x_surface_m"]) <= ema_env.EMAParams.paper().stops.half_stroke_m)
+    assert np.all(traj["spring_energy_j"][free] == 0.0)   # the sample at onset may precede it; then the stop
     # what was stored around the disconnection (≈ (10 kN)²/(2k) = 0.17 J, plus the surface's oscillation)
     near = healthy["spring_energy_j"][np.abs(t - onset) <= 2.5e-4]
     assert near.min() > 0.1

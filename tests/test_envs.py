@@ -154,6 +154,8 @@ def test_info_has_the_same_keys_at_every_step(env_id):
         assert isinstance(info["fault_class_id"], int) and isinstance(info["target_class_id"], int)
         assert isinstance(info["fault_active"], bool) and isinstance(info["diverged"], bool)
         assert isinstance(info["fault_class_name"], str) and isinstance(info["fault_severity_unit"], str)
+        assert info["jam_kind"] in ema_env.faults.JAM_KINDS
+        assert (info["jam_kind"] == "none") == (info["fault_class_name"] != "jam")
         assert 0.0 <= info["fault_severity"] <= 1.0
         floats = ("time_s", "fault_severity", "fault_severity_si", "fault_onset_s", "ambient_temperature_degc")
         assert all(type(info[k]) is float for k in floats)          # Python scalars, not numpy ones
@@ -347,10 +349,11 @@ def test_missions_stay_inside_the_envelope():
     t = np.arange(10001) * 1e-3
     kinds = set()
     for seed in range(60):
-        m = dist.sample(np.random.default_rng(seed), 10.0, params.max_speed_m_s)
+        m = dist.sample(np.random.default_rng(seed), 10.0, params.max_speed_m_s, params.stops.half_stroke_m)
         kinds.add(m.kind)
         cmd = m.command_m(t)
-        assert np.abs(cmd).max() <= dist.stroke_m and abs(cmd[0]) < 1e-12 or m.kind == "steps"
+        limit = params.stops.half_stroke_m - dist.stop_clearance_m            # 10 mm inside the end-stops
+        assert np.abs(cmd).max() <= limit and abs(cmd[0]) < 1e-12 or m.kind == "steps"
         assert np.abs(cmd).max() <= dist.amplitude_m[1] + 1e-12
         if m.kind != "steps":
             assert np.abs(np.diff(cmd)).max() / 1e-3 <= dist.max_speed_fraction * params.max_speed_m_s * 1.001
@@ -366,7 +369,7 @@ def test_compiled_profiles_match_the_mission_profiles():
     k = np.concatenate([np.arange(0, 5000), np.arange(5000, 10001, 3)])   # consecutive, then skipping samples
     t = k * 1e-3
     for seed in range(24):
-        m = dist.sample(np.random.default_rng(seed), 10.0, 0.127)
+        m = dist.sample(np.random.default_rng(seed), 10.0, 0.127, 0.06)
         for profile in (m.command_m, m.air_load.profile):
             periodic, local, limit, fade_end_s = compile_profile(profile, 1e-3)
             table = np.concatenate([periodic, local])

@@ -75,6 +75,7 @@ def test_full_jam_locks_the_surface_after_the_labelled_onset():
     for seed in range(3):
         tr = _episode(env, seed)
         assert tr["fault_severity"][-1] == 1.0 and tr["fault_severity_si"][-1] > ema_env.EMAParams().max_force_n
+        assert np.all(tr["jam_kind"] == "full")
         after = tr["time_s"] >= tr["fault_onset_s"][0] + 0.05
         x, cmd = tr["x_surface_m"], tr["position_command_m"]
         # locked: while the command moves on by millimetres, the rod moves less than the elastic give of
@@ -90,7 +91,12 @@ def test_partial_jam_slows_but_does_not_lock():
                            "full_jam_probability": 0.0, "partial_jam_force_fraction": (0.5, 0.6)})
     tr = _episode(env, 3)
     after = tr["time_s"] >= tr["fault_onset_s"][0] + 0.05
-    assert 0.5 <= tr["fault_severity"][-1] <= 0.6
+    episode = env.unwrapped.episode
+    assert np.all(tr["jam_kind"] == "partial") and episode.jam_kind == "partial"
+    assert 0.5 <= episode.fault.force_n / episode.jam_envelope.partial_max_force_n <= 0.6
+    # severity: the jam force over the force that locks the actuator in this episode
+    assert tr["fault_severity"][-1] == pytest.approx(episode.fault.force_n / episode.jam_envelope.lock_force_n)
+    assert tr["fault_severity"][-1] < 1.0
     assert np.ptp(tr["x_surface_m"][after]) > 1e-3
 
 

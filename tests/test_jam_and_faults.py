@@ -191,19 +191,24 @@ def test_cooling_loss_heats_more_than_healthy():
 
 
 def test_free_run_disconnects_the_surface():
-    """Free-run: after onset no force passes (exactly 0), the surface coasts, then decelerates as −F_ex/M."""
+    """Free-run: after onset no force passes (exactly 0), the surface coasts, then decelerates as −F_ex/M
+    until the air load has carried it onto the end-stop."""
     onset = 0.5
     traj = mission([FreeRun(onset)], rate=1000.0)
     t = traj.t_s
     after = t > onset + 1e-9
+    inside = np.abs(traj["x_surface_m"]) <= P.stops.half_stroke_m
     assert np.all(traj["force_transmitted_n"][after] == 0.0)
-    assert np.all(traj["spring_energy_j"][after] == 0.0)
+    assert np.all(traj["spring_energy_j"][after & inside] == 0.0)
+    assert not np.all(inside)                                      # the load took it to the stop
     assert np.abs(traj["force_transmitted_n"][t < onset - 1e-9]).max() > 100.0
     v = traj["v_surface_m_s"]
     coast = after & (t < 1.0 - 1e-9)
     assert abs(v[coast][0]) > 1e-6                              # it was moving when it let go
     assert np.ptp(v[coast]) <= 1e-12 * abs(v[coast][0]) + 1e-15   # no force: constant velocity
-    loaded = t > 1.0 + 1e-9
+    t_stop = t[np.argmax(~inside)]                                 # when it reaches the stop
+    loaded = (t > 1.0 + 1e-9) & (t < t_stop)
+    assert loaded.sum() > 10
     accel = np.diff(v[loaded]) / np.diff(t[loaded])
     assert np.allclose(accel, -10_000.0 / P.moving_mass_kg, rtol=1e-9)
 
@@ -224,3 +229,24 @@ def test_faults_only_at_full_level(level, fault):
         ema_env.simulate(level=level, duration_s=0.2, position_command_m=STEP, faults=[fault])
     with pytest.raises(ValueError, match="full"):
         ema_env.simulate_batch(level=level, duration_s=0.2, faults=[[], [fault]])
+
+
+@pytest.mark.parametrize("jam_n, travel_m", [(50e3, 2.5e-3), (30e3, 6.6e-3)])
+def test_jam_hit_at_speed_stops_within_its_energy_budget(jam_n, travel_m):
+    """A jam above the motor's capacity hit at 124 mm/s: the rotor's reflected inertia carries the surface on
+    by ½·(J/r² + M)·v² / (F_jam + F_f − C_lim/r) (the motor keeps pushing; F_f eq. 7 at that speed), the
+    figures docs/model.md quotes, and then it is locked."""
+    onset = 0.3
+    traj = ema_env.simulate(level="full", duration_s=1.0, position_command_m=lambda t: 0.045 * (t >= 0.05),
+                            faults=[Jam(onset, jam_n)], output_rate_hz=10_000.0)
+    k = np.searchsorted(traj.t_s, onset)
+    v0 = traj["v_surface_m_s"][k]
+    travel = traj["x_surface_m"][k:].max() - traj["x_surface_m"][k]
+    assert v0 > 0.95 * P.max_speed_m_s
+    assert travel == pytest.approx(travel_m, rel=0.03)
+    kinetic = 0.5 * (P.mpt.reflected_rotor_mass_kg + P.moving_mass_kg) * v0**2
+    m = P.mpt
+    sliding_friction = m.coulomb_friction_n + m.stribeck_friction_n * np.exp(-v0 / m.stribeck_velocity_m_s)
+    budget = kinetic / (jam_n + sliding_friction - P.max_force_n)
+    assert travel == pytest.approx(budget, rel=0.05)
+    assert np.ptp(traj["x_surface_m"][traj.t_s > onset + 0.2]) < 1e-5                # locked

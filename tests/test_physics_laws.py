@@ -298,16 +298,22 @@ def test_contact_force_never_attractive(x, v, x0, d):
         assert fd == 0.0 and total == 0.0        # no contact: no force at all
 
 
-def test_contact_damping_releases_continuously():
-    """Eq. 13: the contact force drops to 0 when separating, instead of pulling (|F_d| ≤ F_e)."""
+def test_contact_damping_is_null_on_reaching_contact_and_releases_continuously():
+    """Eq. 13: the damping force is null on reaching contact (|F_d| ≤ |F_e|, which is 0 there), so the
+    contact force does not jump when a flank is hit fast, and drops to 0 when separating instead of
+    pulling; deeper in contact it is the plain d·v_e."""
     x0 = 1e-4
     x = x0 + 1e-9                                   # contact just made: F_e = 0.3 N
     fe = elastic_force_n(x, x0, K)
     fd = contact_damping_force_n(x, -0.1, x0, D, fe)  # separating fast: d·v = −1000 N
     assert fd == pytest.approx(-fe, rel=1e-12)
     assert fe + fd == pytest.approx(0.0, abs=1e-12)
-    fd_closing = contact_damping_force_n(x, 0.1, x0, D, fe)
-    assert fd_closing == pytest.approx(D * 0.1, rel=1e-12)
+    fd_closing = contact_damping_force_n(x, 0.1, x0, D, fe)   # closing fast: d·v = +1000 N, bounded by F_e
+    assert fd_closing == pytest.approx(fe, rel=1e-12) and fe + fd_closing < 1.0
+    assert contact_damping_force_n(x0, 0.1, x0, D, 0.0) == 0.0             # at contact exactly: null
+    deep = x0 + 1e-5                                                          # F_e = 3 kN > d·v
+    assert contact_damping_force_n(deep, 0.1, x0, D, elastic_force_n(deep, x0, K)) == pytest.approx(D * 0.1)
+    assert contact_damping_force_n(-deep, 0.1, x0, D, elastic_force_n(-deep, x0, K)) == pytest.approx(D * 0.1)
 
 
 @SETTINGS
@@ -483,3 +489,33 @@ def test_torque_loop_rests_at_its_reference():
     assert torque_loop_acceleration_nm_s2(0.0, 0.0, 3.0, 0.7, w) == pytest.approx(w * w * 3.0, rel=1e-12)
     assert torque_loop_acceleration_nm_s2(0.0, 10.0, 0.0, 0.7, w) == pytest.approx(-2 * 0.7 * w * 10.0,
                                                                                    rel=1e-12)
+
+
+def test_stored_energies_and_stick_heating():
+    """½·J·ω² + ½·M·v², the rigid transmission's ½·(J/r² + M)·v², ½·k_e·x_e² and E/C."""
+    from ema_env.physics.compliance import linear_elastic_energy_j
+    from ema_env.physics.energy import kinetic_energy_j, rigid_kinetic_energy_j, stick_heating_k
+    assert kinetic_energy_j(0.0017, 100.0, 601.0, 0.05) == pytest.approx(0.5 * 0.0017 * 1e4 + 0.5 * 601.0 * 0.0025)
+    r = M.screw_ratio_m_per_rad
+    v = 0.1
+    # the rigid form is the general one with ω = v/r
+    assert rigid_kinetic_energy_j(0.0017, r, 601.0, v) == pytest.approx(kinetic_energy_j(0.0017, v / r, 601.0, v),
+                                                                        rel=1e-12)
+    assert linear_elastic_energy_j(2e-5, K) == pytest.approx(elastic_energy_j(2e-5, 0.0, K), rel=1e-12)
+    assert stick_heating_k(400.0, 4000.0) == pytest.approx(0.1)
+
+
+def test_rigid_transmission_accelerates_both_masses():
+    """Functional level: F_m − F_L accelerates J/r² + M; the rod then transmits M·a + F_L."""
+    from ema_env.physics.nut_screw import rigid_acceleration_m_s2
+    mr = M.reflected_rotor_mass_kg
+    a = rigid_acceleration_m_s2(20e3, 5e3, mr, 601.0)
+    assert a == pytest.approx(15e3 / (mr + 601.0), rel=1e-12)
+    assert rigid_acceleration_m_s2(5e3, 5e3, mr, 601.0) == 0.0
+
+
+def test_friction_factor_takes_tuples_as_the_kernel_does():
+    """The kernel calls eq. 15 with the table as slices of its parameter tuple: same bits as with arrays."""
+    for t in (-60.0, -40.0, -13.3, 20.0, 37.5, 119.9, 150.0):
+        as_tuples = temperature_friction_factor(t, tuple(T_TAB), tuple(F_TAB))
+        assert as_tuples == temperature_friction_factor(t, T_TAB, F_TAB)

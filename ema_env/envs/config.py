@@ -114,7 +114,8 @@ class TaskConfig:
 
     @property
     def stroke_m(self) -> float:
-        return self.distribution.mission.stroke_m
+        """Half-stroke of the actuator between its end-stops [m] (`ema_env.params.EndStopParams`)."""
+        return self.params.stops.half_stroke_m
 
 
 def build_config(task: int, *, duration_s: Any, sample_period_s: Any, step_period_s: Any, step_name: str,
@@ -171,7 +172,11 @@ def build_config(task: int, *, duration_s: Any, sample_period_s: Any, step_perio
                       (CODE_TRACKING if c == "tracking_error_m" else CODE_DEFLECTION) for c in channels],
                      dtype=np.int64)
     assert set(DERIVED_CHANNELS) == {"tracking_error_m", "transmission_deflection_m"}
-    norms = [normalisation(c, params, distribution.mission.stroke_m) for c in channels]
+    try:
+        distribution.mission.command_limit_m(params.stops.half_stroke_m)     # the missions fit in the stroke
+    except ValueError as e:
+        raise ValueError(f"mission: {e}") from None
+    norms = [normalisation(c, params, params.stops.half_stroke_m) for c in channels]
     window_length = _int("window_length", window_length, 1, 100_000)
     window_stride = _int("window_stride", window_stride, 1, 100_000)
     obs_clip = _real("obs_clip", obs_clip, 0.0, strict_low=True)

@@ -20,7 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ema_env.faults import FAULT_CLASSES, SEVERITY_UNITS
+from ema_env.faults import FAULT_CLASSES, JAM_KINDS, SEVERITY_UNITS
 from ema_env.jit import compiled, internal
 from ema_env.kernel import CHANNELS, N_CHANNELS, advance_advanced, advance_basic, advance_full, advance_functional
 from ema_env.sensors import MEASURED_CHANNELS
@@ -43,8 +43,9 @@ NOISE_PAIRS = (("x_surface_m", "x_motor_m"), ("omega_motor_rad_s", "torque_motor
 
 #: Keys of ``info``, the same at every step of every environment (FTC adds `FTC_INFO_KEYS`).
 #: ``true_channels`` is a float64 array of every channel of `ema_env.CHANNELS`, in SI, in that order.
+#: ``jam_kind`` is one of `ema_env.faults.JAM_KINDS` (``"none"`` unless the episode has a jam).
 INFO_KEYS = ("time_s", "episode_seed", "fault_class_id", "fault_class_name", "fault_active", "target_class_id",
-             "fault_severity", "fault_severity_si", "fault_severity_unit", "fault_onset_s", "diverged",
+             "fault_severity", "fault_severity_si", "fault_severity_unit", "fault_onset_s", "jam_kind", "diverged",
              "ambient_temperature_degc", "true_channels")
 FTC_INFO_KEYS = ("cost_tracking", "cost_energy", "cost_saturation")
 
@@ -132,11 +133,12 @@ class Engine:
         self.episodes: list[Episode | None] = [None] * n
         # per episode: its info with the values that change at every step set to placeholders
         self._info_templates: list[dict[str, Any]] = [self._info_template(0, 0, FAULT_CLASSES[0], SEVERITY_UNITS[0],
-                                                                          float("inf"), 20.0)] * n
+                                                                          float("inf"), JAM_KINDS[0], 20.0)] * n
         self.episode_seed = np.zeros(n, dtype=np.int64)
         self.class_id = np.zeros(n, dtype=np.int64)
         self.class_name = np.full(n, FAULT_CLASSES[0], dtype=object)
         self.severity_unit = np.full(n, SEVERITY_UNITS[0], dtype=object)
+        self.jam_kind = np.full(n, JAM_KINDS[0], dtype=object)
         self.history = min(int(history), n)
         self.traces = np.full((self.history, c.n_samples + 1, 6), np.nan, dtype=np.float32)  # t, cmd, x, τ, Θ, a
         self._trace_idx = np.array([CHANNELS.index(k) for k in ("position_command_m", "x_surface_m",
@@ -241,9 +243,10 @@ class Engine:
             self.class_id[i] = e.fault_class_id
             self.class_name[i] = e.fault_class_name
             self.severity_unit[i] = e.severity_unit
+            self.jam_kind[i] = e.jam_kind
             self._info_templates[i] = self._info_template(
                 int(e.episode_seed), int(e.fault_class_id), str(e.fault_class_name), str(e.severity_unit),
-                float(e.onset_s), float(e.ambient_temperature_degc))
+                float(e.onset_s), str(e.jam_kind), float(e.ambient_temperature_degc))
             dt = c.sample_period_s
             self.command[0, i] = profile(i, 0, 0, dt, self.tabs, self.ep, self.cnt)
             self.external[0, i] = profile(i, 1, 0, dt, self.tabs, self.ep, self.cnt)   # at rest, x = 0
@@ -301,7 +304,7 @@ class Engine:
         tr[:, 5] = self.last_action[i]
 
     # ---- results ----
-    def _info_template(self, seed: int, class_id: int, class_name: str, unit: str, onset_s: float,
+    def _info_template(self, seed: int, class_id: int, class_name: str, unit: str, onset_s: float, jam_kind: str,
                        ambient_degc: float) -> dict[str, Any]:
         """The ``info`` of an episode with its per-step entries (filled by `info`) as placeholders: a copy
         of it keeps the keys in `INFO_KEYS` order at every step."""
@@ -309,7 +312,8 @@ class Engine:
         info.update({"time_s": 0.0, "episode_seed": seed, "fault_class_id": class_id,
                      "fault_class_name": class_name, "fault_active": False, "target_class_id": 0,
                      "fault_severity": 0.0, "fault_severity_si": 0.0, "fault_severity_unit": unit,
-                     "fault_onset_s": onset_s, "diverged": False, "ambient_temperature_degc": ambient_degc,
+                     "fault_onset_s": onset_s, "jam_kind": jam_kind, "diverged": False,
+                     "ambient_temperature_degc": ambient_degc,
                      "true_channels": None})
         return info
 
@@ -347,6 +351,7 @@ class Engine:
         info["target_class_id"] = self.class_id * active
         info["fault_severity_unit"] = self.severity_unit.copy()
         info["fault_onset_s"] = self.ep[:, EP.onset_s].copy()
+        info["jam_kind"] = self.jam_kind.copy()
         info["diverged"] = r[:, RES.diverged] > 0.5
         info["ambient_temperature_degc"] = self.ep[:, EP.ambient_degc].copy()
         info["true_channels"] = r[:, RES.channels:].copy()

@@ -108,7 +108,8 @@ class FaultDetectionEnv(EMAEnv):
     ``info`` has the same keys at every step (see ``docs/environments.md``): ``time_s``, ``episode_seed``,
     ``fault_class_id``, ``fault_class_name``, ``fault_active``, ``target_class_id``, ``fault_severity``
     (0-1), ``fault_severity_si`` and ``fault_severity_unit``, ``fault_onset_s`` (inf when healthy),
-    ``diverged``, ``ambient_temperature_degc``, and every true channel of `ema_env.CHANNELS` in SI.
+    ``jam_kind`` (``"partial"``, ``"full"`` or ``"none"``), ``diverged``, ``ambient_temperature_degc``, and
+    every true channel of `ema_env.CHANNELS` in SI.
 
     ## Version History
     * v0: initial version.

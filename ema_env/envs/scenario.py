@@ -8,6 +8,12 @@ Seeding: an episode is identified by one integer, its ``episode_seed``. ``SeedSe
 spawns four child streams, one per component (mission, fault, conditions, sensor noise), so changing
 one distribution never changes the draws of another, and any episode can be regenerated alone with
 `EpisodeDistribution.sample`.
+
+Jams: a jam's force is drawn as a fraction of one of the two ranges of its episode (`ema_env.faults.JamEnvelope`),
+computed from the episode's drawn parameters, the largest air load of its mission (`largest_air_load_n`)
+and the coldest its housing can be (the lower of the ambient and initial temperatures: the losses only
+heat it and the cooling never takes it below ambient). The draws stay the same; the force they give
+follows the drawn mission and conditions.
 """
 
 from __future__ import annotations
@@ -24,13 +30,41 @@ from ema_env.faults import (
     SEVERITY_UNITS,
     Fault,
     FaultDistribution,
+    Jam,
+    JamEnvelope,
     fault_class_id,
     fault_severity,
+    jam_envelope,
 )
 from ema_env.missions import Mission, MissionDistribution
 from ema_env.params import EMAParams
 
-__all__ = ["ConditionsDistribution", "EpisodeDistribution", "Episode", "resolve_distribution"]
+__all__ = ["ConditionsDistribution", "EpisodeDistribution", "Episode", "resolve_distribution", "largest_air_load_n",
+           "LOAD_GRID_S", "POSITION_MARGIN_M"]
+
+#: Spacing of the time grid on which `largest_air_load_n` evaluates a mission [s]: the environments' default
+#: sample period, at which their plant's air load is updated.
+LOAD_GRID_S = 1.0e-3
+#: Allowance on the largest |command| for the surface position in the air load's spring term [m]: the
+#: surface may overshoot the command a little (tested on the jam episodes in ``tests/test_jam_kinds.py``).
+POSITION_MARGIN_M = 2.0e-3
+
+
+def largest_air_load_n(mission: Mission, duration_s: float) -> float:
+    """Bound of the air load's magnitude over an episode of ``duration_s`` [s] of ``mission`` [N]:
+    k_aero·(max|command| + `POSITION_MARGIN_M`) + max|profile(t)|, the maxima taken on the grid of
+    `LOAD_GRID_S` over [0, duration_s], the surface being taken within the command range (true under the
+    nominal controller; a fault-tolerant controller that drives the surface outside it can exceed the bound).
+    """
+    if not isinstance(mission, Mission):
+        raise ValueError(f"mission must be a Mission, got {mission!r}")
+    if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise ValueError(f"duration_s must be a finite time > 0 s, got {duration_s!r}")
+    t = np.arange(int(math.floor(duration_s / LOAD_GRID_S + 1e-9)) + 1) * LOAD_GRID_S
+    load = mission.air_load
+    position = float(np.abs(mission.command_m(t)).max()) + POSITION_MARGIN_M
+    return abs(load.stiffness_n_per_m) * position + float(np.abs(load.profile(t)).max())
 
 
 def _pair(name: str, value: object, low: float = -math.inf, high: float = math.inf) -> tuple[float, float]:
@@ -118,7 +152,13 @@ class Episode:
     noise_seed: np.random.SeedSequence = field(repr=False)
     fault_class_id: int = 0
     severity: float = 0.0
+    """Severity of the fully developed fault on the 0-1 scale of `ema_env.faults.fault_severity` [-]."""
     severity_si: float = 0.0
+    """Severity of the fully developed fault in its unit (`severity_unit`): F_jam [N] for a jam."""
+    jam_kind: str = "none"
+    """``"partial"`` or ``"full"`` for a jam (`ema_env.faults.JAM_KINDS`), ``"none"`` otherwise."""
+    jam_envelope: JamEnvelope | None = None
+    """The episode's partial and full jam ranges, for a jam (``None`` otherwise)."""
 
     @property
     def fault_class_name(self) -> str:
@@ -151,13 +191,23 @@ class EpisodeDistribution:
         if isinstance(episode_seed, bool) or not isinstance(episode_seed, (int, np.integer)) or episode_seed < 0:
             raise ValueError(f"episode_seed must be an int >= 0, got {episode_seed!r}")
         mission_ss, fault_ss, cond_ss, noise_ss = np.random.SeedSequence(int(episode_seed)).spawn(4)
-        mission = self.mission.sample(np.random.default_rng(mission_ss), duration_s, params.max_speed_m_s)
-        fault = self.faults.sample(np.random.default_rng(fault_ss), duration_s, params.max_force_n)
+        mission = self.mission.sample(np.random.default_rng(mission_ss), duration_s, params.max_speed_m_s,
+                                      params.stops.half_stroke_m)
         cond = self.conditions.sample(np.random.default_rng(cond_ss), params)
-        sev, sev_si = fault_severity(fault, params.max_force_n)
+        envelopes: list[JamEnvelope] = []
+
+        def envelope() -> JamEnvelope:                  # only computed for a jam
+            if not envelopes:
+                lowest = min(cond["ambient_temperature_degc"], cond["initial_temperature_degc"])
+                envelopes.append(jam_envelope(cond["params"], largest_air_load_n(mission, duration_s), lowest))
+            return envelopes[0]
+
+        fault = self.faults.sample(np.random.default_rng(fault_ss), duration_s, envelope)
+        jam = envelope() if isinstance(fault, Jam) else None
+        sev, sev_si = fault_severity(fault, None if jam is None else jam.lock_force_n)
         return Episode(int(episode_seed), mission, fault, cond["params"], cond["ambient_temperature_degc"],
                        cond["initial_temperature_degc"], cond["noise_scale"], cond["resolution_scale"], noise_ss,
-                       fault_class_id(fault), sev, sev_si)
+                       fault_class_id(fault), sev, sev_si, "none" if jam is None else jam.kind(fault.force_n), jam)
 
 
 def resolve_distribution(name: str, value: object, cls: type) -> Any:

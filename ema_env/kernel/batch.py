@@ -30,7 +30,7 @@ __all__ = ["ADVANCE", "STATUS_OK", "advance_functional", "advance_basic", "advan
 
 STATUS_OK = -1
 # the row tuples below are written out for these sizes
-assert N_PARAMS == 49 and N_FAULT_SLOTS == 10 and N_STATES == 16
+assert N_PARAMS == 44 and N_FAULT_SLOTS == 10 and N_STATES == 17
 
 
 @model
@@ -40,7 +40,7 @@ def _params_at(a, i):
             a[11, i], a[12, i], a[13, i], a[14, i], a[15, i], a[16, i], a[17, i], a[18, i], a[19, i], a[20, i],
             a[21, i], a[22, i], a[23, i], a[24, i], a[25, i], a[26, i], a[27, i], a[28, i], a[29, i], a[30, i],
             a[31, i], a[32, i], a[33, i], a[34, i], a[35, i], a[36, i], a[37, i], a[38, i], a[39, i], a[40, i],
-            a[41, i], a[42, i], a[43, i], a[44, i], a[45, i], a[46, i], a[47, i], a[48, i])
+            a[41, i], a[42, i], a[43, i])
 
 
 @model
@@ -54,7 +54,7 @@ def _state_rows(a):
     """The rows of the 2-D state array as a tuple of owner-less 1-D arrays."""
     a = unowned(a)
     return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14],
-            a[15])
+            a[15], a[16])
 
 
 @model
@@ -62,7 +62,7 @@ def _state_at(rows, i):
     """Scenario i of the state rows as a tuple of floats (index it with the S_* constants)."""
     return (rows[0][i], rows[1][i], rows[2][i], rows[3][i], rows[4][i], rows[5][i], rows[6][i],
             rows[7][i], rows[8][i], rows[9][i], rows[10][i], rows[11][i], rows[12][i], rows[13][i],
-            rows[14][i], rows[15][i])
+            rows[14][i], rows[15][i], rows[16][i])
 
 
 @model
@@ -84,6 +84,7 @@ def _set_state(rows, i, st):
     rows[13][i] = st[13]
     rows[14][i] = st[14]
     rows[15][i] = st[15]
+    rows[16][i] = st[16]
 
 
 @model

@@ -23,14 +23,15 @@ LAW_FRICTION, LAW_COMPLIANCE, LAW_THERMAL, LAW_FAULTS = range(4)
  S_W_EXT,          # ∫ −F_ex·v_s dt: work of the air load on the actuator [J]
  S_E_FRICTION,     # ∫ P_f dt, plus kinetic energy removed on sticking [J]
  S_E_DAMPING,      # ∫ P_d dt [J]
- ) = range(11)
-N_INTEGRATED = 11
-S_E_MODULATION = 11   # energy put into the spring by changes of x0 (dilation, wear) and free-run [J]
-S_STEPS = 12          # number of integration steps taken (a whole number); time = S_STEPS · dt
-S_STUCK = 13          # 1.0 while the nut-screw is stuck (stick-slip), else 0.0
-S_X0 = 14             # effective x0 of the last step [m]
-S_CONNECTED = 15      # 1.0 while the transmission carries force, 0.0 after a free-run
-N_STATES = 16
+ S_E_STOP,         # ∫ P_stop dt: energy dissipated in the end-stops [J]
+ ) = range(12)
+N_INTEGRATED = 12
+S_E_MODULATION = 12   # energy put into the spring by changes of x0 (dilation, wear) and free-run [J]
+S_STEPS = 13          # number of integration steps taken (a whole number); time = S_STEPS · dt
+S_STUCK = 14          # 1.0 while the nut-screw is stuck (stick-slip), else 0.0
+S_X0 = 15             # effective x0 of the last step [m]
+S_CONNECTED = 16      # 1.0 while the transmission carries force, 0.0 after a free-run
+N_STATES = 17
 
 # ---- fault slots of one scenario (onset = +inf: fault absent) ----
 (F_JAM_ONSET, F_JAM_FORCE, F_JAM_RAMP,
@@ -52,6 +53,7 @@ CHANNELS = (
     "force_transmitted_n",
     "force_friction_n",
     "force_external_n",
+    "force_end_stop_n",
     "compliance_deformation_m",
     "temperature_housing_degc",
     "power_motor_w",
@@ -64,14 +66,15 @@ CHANNELS = (
     "external_work_j",
     "friction_loss_j",
     "damping_loss_j",
+    "end_stop_loss_j",
     "compliance_modulation_j",
     "kinetic_energy_j",
     "spring_energy_j",
 )
 N_CHANNELS = len(CHANNELS)
 (C_CMD, C_X, C_V, C_XM, C_OMEGA, C_SPEED_REF, C_TORQUE_REF, C_TORQUE, C_F_TRANS, C_F_FRIC, C_F_EXT,
- C_DEFORM, C_TEMP, C_P_MOTOR, C_P_FRIC, C_P_DAMP, C_X0, C_JAM, C_STUCK, C_W_MOTOR, C_W_EXT, C_E_FRIC,
- C_E_DAMP, C_E_MOD, C_E_KIN, C_E_SPRING) = range(N_CHANNELS)
+ C_F_STOP, C_DEFORM, C_TEMP, C_P_MOTOR, C_P_FRIC, C_P_DAMP, C_X0, C_JAM, C_STUCK, C_W_MOTOR, C_W_EXT,
+ C_E_FRIC, C_E_DAMP, C_E_STOP, C_E_MOD, C_E_KIN, C_E_SPRING) = range(N_CHANNELS)
 
 # ---- blow-up detection: any non-finite state or any of these magnitudes exceeded ----
 ABSURD_POSITION_M = 1.0e3
@@ -91,5 +94,5 @@ Modulation = namedtuple("Modulation", "backlash_m jam_n cooling_factor connected
 #: What `ema_env.kernel.model.derivatives` returns: the time derivatives of the `Stage` states, the
 #: powers of the energy balance [W] and the algebraic signals recorded as channels.
 Rates = namedtuple("Rates", "d_theta d_omega d_x d_v d_torque d_torque_rate d_temp power_motor_w power_external_w "
-                            "power_friction_w power_damping_w speed_ref_rad_s torque_ref_nm force_transmitted_n "
-                            "force_friction_n")
+                            "power_friction_w power_damping_w power_end_stop_w speed_ref_rad_s torque_ref_nm "
+                            "force_transmitted_n force_friction_n force_end_stop_n")

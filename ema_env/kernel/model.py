@@ -35,8 +35,10 @@ from ema_env.kernel.layout import (
     C_E_KIN,
     C_E_MOD,
     C_E_SPRING,
+    C_E_STOP,
     C_F_EXT,
     C_F_FRIC,
+    C_F_STOP,
     C_F_TRANS,
     C_JAM,
     C_OMEGA,
@@ -76,6 +78,7 @@ from ema_env.kernel.layout import (
     S_E_DAMPING,
     S_E_FRICTION,
     S_E_MODULATION,
+    S_E_STOP,
     S_OMEGA,
     S_STEPS,
     S_STUCK,
@@ -93,6 +96,7 @@ from ema_env.kernel.layout import (
     Stage,
 )
 from ema_env.params import (
+    N_TEMPERATURE_POINTS,
     P_A,
     P_ALPHA_X,
     P_B,
@@ -101,7 +105,6 @@ from ema_env.params import (
     P_COND,
     P_D,
     P_FCL,
-    P_FSLOPE,
     P_FST,
     P_FTAB,
     P_FV,
@@ -113,6 +116,9 @@ from ema_env.params import (
     P_MASS,
     P_OMEGA_LIM,
     P_RATIO,
+    P_STOP_D,
+    P_STOP_K,
+    P_STROKE,
     P_TORQUE_LIM,
     P_TREF,
     P_TTAB,
@@ -122,10 +128,12 @@ from ema_env.params import (
 )
 from ema_env.physics.compliance import (
     contact_damping_force_n,
+    damping_power_w,
     elastic_energy_j,
     elastic_force_n,
     flank_contact_load_n,
     linear_damping_force_n,
+    linear_elastic_energy_j,
     linear_elastic_force_n,
 )
 from ema_env.physics.control import (
@@ -133,6 +141,8 @@ from ema_env.physics.control import (
     torque_loop_acceleration_nm_s2,
     torque_reference_nm,
 )
+from ema_env.physics.end_stops import end_stop_energy_j, end_stop_force_n, end_stop_loss_power_w
+from ema_env.physics.energy import kinetic_energy_j, rigid_kinetic_energy_j, stick_heating_k
 from ema_env.physics.fault_laws import fault_progress, worn_backlash_m
 from ema_env.physics.friction import (
     friction_power_w,
@@ -140,11 +150,16 @@ from ema_env.physics.friction import (
     karam_breakaway_magnitude_n,
     karam_friction_magnitude_n,
     sign,
-    table_segment_increment,
+    temperature_friction_factor,
     viscous_friction_n,
 )
-from ema_env.physics.nut_screw import screw_force_n, screw_velocity_m_s
+from ema_env.physics.nut_screw import rigid_acceleration_m_s2, screw_force_n, screw_velocity_m_s
 from ema_env.physics.thermal import dilated_backlash_m, housing_temperature_rate_k_s
+
+#: The friction-versus-temperature table of eq. 15 in a scenario's parameter tuple (constant slices, so
+#: that numba slices the tuple at compile time).
+_TABLE_DEGC = slice(P_TTAB, P_TTAB + N_TEMPERATURE_POINTS)
+_TABLE_FACTOR = slice(P_FTAB, P_FTAB + N_TEMPERATURE_POINTS)
 
 
 @model
@@ -155,7 +170,7 @@ def spring_energy_j(laws, k, deformation_m, backlash_m, connected):
     if laws[LAW_COMPLIANCE] == COMPLIANCE_BACKLASH:
         energy = elastic_energy_j(deformation_m, backlash_m, k)
     else:
-        energy = 0.5 * k * deformation_m * deformation_m
+        energy = linear_elastic_energy_j(deformation_m, k)
     return energy * connected
 
 
@@ -194,12 +209,14 @@ def derivatives(laws, p, y, stuck, slide_direction, inputs, mod):
     reflected_mass = p[P_J] / (r * r)
     mass = p[P_MASS]
     force_motor = screw_force_n(torque, r)                                     # eq. 1
+    f_stop = end_stop_force_n(x, v, p[P_STROKE], p[P_STOP_K], p[P_STOP_D])
+    p_stop = end_stop_loss_power_w(f_stop, x, v, p[P_STROKE], p[P_STOP_K])
     if laws[LAW_COMPLIANCE] == COMPLIANCE_RIGID:
         # functional level: perfect transformer, rotor and surface as one reflected mass (eqs. 1-2)
-        accel = (force_motor - external_n) / (reflected_mass + mass)
+        accel = rigid_acceleration_m_s2(force_motor, external_n - f_stop, reflected_mass, mass)
         d_omega = accel / r
         d_v = accel
-        f_trans = mass * accel + external_n
+        f_trans = mass * accel + external_n - f_stop
         f_fric = 0.0
         p_fric = 0.0
         p_damp = 0.0
@@ -224,17 +241,18 @@ def derivatives(laws, p, y, stuck, slide_direction, inputs, mod):
         else:
             f_fric = 0.0
         d_omega = 0.0 if stuck else (net - f_fric) * (1.0 / (reflected_mass * r))
-        d_v = (f_trans - external_n) * (1.0 / mass)
+        d_v = (f_trans - external_n + f_stop) * (1.0 / mass)
         # eq. 8; friction never generates energy: a stage that overshoots zero speed inside the step where
         # the screw stops would give a small negative product, which is left to the balance residual
         p_fric = 0.0 if stuck else max(friction_power_w(f_fric, v_screw), 0.0)
-        p_damp = f_damp * deform_rate                                              # eq. 14
+        p_damp = damping_power_w(f_damp, deform_rate)                              # eq. 14
     d_temp = 0.0
     if laws[LAW_THERMAL]:
-        d_temp = housing_temperature_rate_k_s(p_fric + p_damp, y.temp_degc, inputs.ambient_degc, p[P_HEATCAP],
-                                              p[P_COND] * mod.cooling_factor)
+        # the losses of the MPT and of the stops heat the housing
+        d_temp = housing_temperature_rate_k_s(p_fric + p_damp + p_stop, y.temp_degc, inputs.ambient_degc,
+                                              p[P_HEATCAP], p[P_COND] * mod.cooling_factor)
     return Rates(omega, d_omega, v, d_v, y.torque_rate, d_torque_rate, d_temp, torque * omega, -external_n * v,
-                 p_fric, p_damp, speed_ref, torque_ref, f_trans, f_fric)
+                 p_fric, p_damp, p_stop, speed_ref, torque_ref, f_trans, f_fric, f_stop)
 
 
 @model
@@ -243,17 +261,8 @@ def thermal_modulation(laws, p, temperature_degc):
     x0 = p[P_X0] if laws[LAW_COMPLIANCE] == COMPLIANCE_BACKLASH else 0.0
     mu = 1.0
     if laws[LAW_THERMAL]:
-        x0 = dilated_backlash_m(x0, temperature_degc, p[P_TREF], p[P_ALPHA_X])
-        # eq. 15 as temperature_friction_factor, written out over the table's segments so that it vectorises
-        mu = p[P_FTAB]
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 0], p[P_TTAB + 1], p[P_FSLOPE + 0])
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 1], p[P_TTAB + 2], p[P_FSLOPE + 1])
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 2], p[P_TTAB + 3], p[P_FSLOPE + 2])
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 3], p[P_TTAB + 4], p[P_FSLOPE + 3])
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 4], p[P_TTAB + 5], p[P_FSLOPE + 4])
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 5], p[P_TTAB + 6], p[P_FSLOPE + 5])
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 6], p[P_TTAB + 7], p[P_FSLOPE + 6])
-        mu += table_segment_increment(temperature_degc, p[P_TTAB + 7], p[P_TTAB + 8], p[P_FSLOPE + 7])
+        x0 = dilated_backlash_m(x0, temperature_degc, p[P_TREF], p[P_ALPHA_X])           # eq. 16
+        mu = temperature_friction_factor(temperature_degc, p[_TABLE_DEGC], p[_TABLE_FACTOR])  # eq. 15
     return x0, mu
 
 
@@ -343,10 +352,10 @@ def rk4_step(laws, p, fs, st, inputs, x0_thermal, mu, dt):
         v_new = om1 * r
         if v_old * v_new < 0.0 or abs(v_new) < p[P_VSTICK]:
             if hold_check(laws, p, th1, x_1, v_1, tq1, mod)[0]:
-                kinetic = 0.5 * p[P_J] * om1 * om1
+                kinetic = kinetic_energy_j(p[P_J], om1, 0.0, 0.0)      # the rotor's, removed on sticking
                 e_friction += kinetic
                 if laws[LAW_THERMAL]:
-                    te1 += kinetic / p[P_HEATCAP]
+                    te1 += stick_heating_k(kinetic, p[P_HEATCAP])
                 om1 = 0.0
                 stuck = True
     return (th1, om1, x_1, v_1, tq1, tr1, te1,
@@ -357,6 +366,8 @@ def rk4_step(laws, p, fs, st, inputs, x0_thermal, mu, dt):
             e_friction,
             st[S_E_DAMPING] + w * (a1.power_damping_w + 2.0 * a2.power_damping_w + 2.0 * a3.power_damping_w
                                    + a4.power_damping_w),
+            st[S_E_STOP] + w * (a1.power_end_stop_w + 2.0 * a2.power_end_stop_w + 2.0 * a3.power_end_stop_w
+                                + a4.power_end_stop_w),
             modulation, st[S_STEPS] + 1.0, 1.0 if stuck else 0.0, mod.backlash_m, mod.connected)
 
 
@@ -394,6 +405,7 @@ def record_channels(laws, p, fs, st, inputs, dt_s, out, i, k):
     out[i, C_F_TRANS, k] = a.force_transmitted_n
     out[i, C_F_FRIC, k] = a.force_friction_n
     out[i, C_F_EXT, k] = inputs.external_n
+    out[i, C_F_STOP, k] = a.force_end_stop_n
     out[i, C_DEFORM, k] = deform
     out[i, C_TEMP, k] = y.temp_degc
     out[i, C_P_MOTOR, k] = a.power_motor_w
@@ -406,9 +418,12 @@ def record_channels(laws, p, fs, st, inputs, dt_s, out, i, k):
     out[i, C_W_EXT, k] = st[S_W_EXT]
     out[i, C_E_FRIC, k] = st[S_E_FRICTION]
     out[i, C_E_DAMP, k] = st[S_E_DAMPING]
+    out[i, C_E_STOP, k] = st[S_E_STOP]
     out[i, C_E_MOD, k] = st[S_E_MODULATION]
     if laws[LAW_COMPLIANCE] == COMPLIANCE_RIGID:
-        out[i, C_E_KIN, k] = 0.5 * (p[P_J] / (r * r) + p[P_MASS]) * y.v * y.v
+        out[i, C_E_KIN, k] = rigid_kinetic_energy_j(p[P_J], r, p[P_MASS], y.v)
     else:
-        out[i, C_E_KIN, k] = 0.5 * p[P_J] * y.omega * y.omega + 0.5 * p[P_MASS] * y.v * y.v
-    out[i, C_E_SPRING, k] = spring_energy_j(laws, p[P_K], deform, mod.backlash_m, mod.connected)
+        out[i, C_E_KIN, k] = kinetic_energy_j(p[P_J], y.omega, p[P_MASS], y.v)
+    # elastic energy of the compliance and of the stops
+    out[i, C_E_SPRING, k] = (spring_energy_j(laws, p[P_K], deform, mod.backlash_m, mod.connected)
+                             + end_stop_energy_j(y.x, p[P_STROKE], p[P_STOP_K]))

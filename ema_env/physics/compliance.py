@@ -4,9 +4,10 @@ single parameter x0 (eqs. 9-12) with contact-aware damping (eq. 13) and its powe
 Choices where the printed equations are ambiguous (documented in docs/model.md and tested):
 - eqs. 10-11 write ``x`` where ``x0`` is meant; continuity at the band edges requires
   F_e = k·(x_r − sgn(x_r)·x0) outside the band for backlash and preload alike.
-- the printed eq. 13 would let the total contact force F_e + F_d turn attractive; we apply its stated
-  intent: on positive contact F_d = max(−F_e, d·v_e), on negative contact F_d = min(−F_e, d·v_e), so
-  the contact force never pulls and drops continuously to zero when contact is lost.
+- eq. 13 says the damping force is null on reaching contact, and the printed form would let the total
+  contact force F_e + F_d turn attractive. In contact we bound the damping by the elastic force,
+  F_d = clip(d·v_e, −|F_e|, +|F_e|): it is null at contact (F_e = 0 there), grows with the penetration,
+  equals d·v_e once |d·v_e| ≤ |F_e|, and F_e + F_d never pulls (it stays between 0 and 2·F_e).
 - inside a preload band both flanks are loaded, so the damping there is the plain d·v_e.
 - friction (eq. 7) depends on the load carried by the nut-screw contacts. Inside a preload band both
   flanks carry the preload, so the contact load is the sum of both flank forces, 2·k_e·|x0|, not the
@@ -47,16 +48,16 @@ def elastic_force_n(deformation_m: float, backlash_m: float, stiffness_n_per_m: 
 @compiled
 def contact_damping_force_n(deformation_m: float, deformation_rate_m_s: float, backlash_m: float,
                             damping_n_s_per_m: float, elastic_n: float) -> float:
-    """Contact-aware damping of eq. 13 (non-attractive form, see module docstring) [N]."""
+    """Contact-aware damping of eq. 13 [N]: d·v_e bounded by the elastic force in contact (null on reaching
+    contact, never attractive; see the module docstring), d·v_e inside a preload band, 0 in a backlash gap."""
     band = abs(backlash_m)
     viscous = damping_n_s_per_m * deformation_rate_m_s
     if abs(deformation_m) <= band:
         if backlash_m < 0.0:
             return viscous
         return 0.0
-    if deformation_m > 0.0:
-        return max(-elastic_n, viscous)
-    return min(-elastic_n, viscous)
+    bound = abs(elastic_n)
+    return min(max(viscous, -bound), bound)
 
 
 @compiled
@@ -71,6 +72,12 @@ def elastic_energy_j(deformation_m: float, backlash_m: float, stiffness_n_per_m:
     if ax <= a:
         return stiffness_n_per_m * deformation_m * deformation_m
     return stiffness_n_per_m * (a * a + 0.5 * (ax * ax - a * a) + a * (ax - a))
+
+
+@compiled
+def linear_elastic_energy_j(deformation_m: float, stiffness_n_per_m: float) -> float:
+    """Energy stored in the pure spring of eq. 5, ½·k_e·x_e² [J]."""
+    return 0.5 * stiffness_n_per_m * deformation_m * deformation_m
 
 
 @compiled

@@ -74,11 +74,11 @@ def table_segment_increment(temperature_degc: float, t_low_degc: float, t_high_d
 def temperature_friction_factor(temperature_degc: float, table_degc, table_factor) -> float:
     """Friction factor μ̃_f(Θ) of eq. 15: linear interpolation in a table, constant outside it [-].
 
-    A sum of clipped segment ramps (no early exit), the form the batch kernel evaluates with the slopes
-    precomputed by `ema_env.params.pack_params`.
+    ``table_degc`` (strictly increasing) and ``table_factor`` are arrays or tuples of the same length. A sum
+    of clipped segment ramps with no early exit, so that the kernel's batch loop vectorises it.
     """
     factor = table_factor[0]
-    for j in range(table_degc.shape[0] - 1):
+    for j in range(len(table_degc) - 1):
         slope = (table_factor[j + 1] - table_factor[j]) / (table_degc[j + 1] - table_degc[j])
         factor += table_segment_increment(temperature_degc, table_degc[j], table_degc[j + 1], slope)
     return factor
