@@ -1,10 +1,12 @@
-"""Command-line interface: ``ema-env reproduce | simulate | info`` (also ``python -m ema_env``).
+"""Command-line interface: ``ema-env reproduce | simulate | info | verify`` (also ``python -m ema_env``).
 
 * ``reproduce --out DIR [--no-figures]``: the paper's Figs. 15-18 (`ema_env.reproduce`), PNG figures and
   ``DIR/figures.json``, and a short table of the key metrics.
 * ``simulate --level L --duration-s T --step-m A --step-time-s T0 --load-n F --load-time-s T1
   [--jam-n F --jam-onset-s T] --out FILE.csv|FILE.npz``: one step + load scenario, all channels written.
 * ``info``: version, model levels, the parameters of `EMAParams.paper` with their units, the channels.
+* ``verify DIR``: check a dataset folder against its ``manifest.json`` (sizes, SHA-256, Parquet row counts,
+  stray files; `ema_env.data.store.verify`): one OK line and status 0, or each problem on stderr and status 1.
 
 Errors in the arguments exit with status 2 and a message on stderr.
 """
@@ -75,6 +77,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
 def _non_negative_float(text: str) -> float:
     value = _finite_float(text)
     if value < 0.0:
@@ -88,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="ema-env", description="Flight-control EMA simulator (Fu, Maré & Fu "
                                      "2016): reproduce the paper's figures, run a scenario, show the model.")
-    sub = parser.add_subparsers(dest="command", metavar="{reproduce,simulate,info}")
+    sub = parser.add_subparsers(dest="command", metavar="{reproduce,simulate,info,generate,verify}")
     sub.required = True
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Figs. 15-18 (figures and figures.json)")
@@ -116,6 +128,21 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", required=True, type=Path, metavar="FILE", help="output file, .csv or .npz")
 
     sub.add_parser("info", help="version, model levels, parameters with units, channels")
+
+    gen = sub.add_parser("generate", help="generate (or resume) a labelled fault dataset from a recipe")
+    gen.add_argument("recipe", type=Path, metavar="RECIPE", help="recipe file, e.g. datasets/ema-fdi-v0.toml")
+    gen.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    gen.add_argument("--workers", type=_positive_int, default=None,
+                     help="local worker processes (default: the number of cores)")
+    gen.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="address of a running dask.distributed scheduler (instead of local processes)")
+    gen.add_argument("--episodes", type=_positive_int, default=None, metavar="K",
+                     help="a smaller copy for trials: at most K episodes per split")
+    gen.add_argument("--overwrite", action="store_true", help="replace another recipe's dataset in DIR")
+    gen.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    ver = sub.add_parser("verify", help="check a dataset folder against its manifest (sizes, SHA-256, row counts)")
+    ver.add_argument("dir", type=Path, metavar="DIR", help="dataset folder (holding manifest.json)")
     return parser
 
 
@@ -257,6 +284,47 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_generate(args: argparse.Namespace) -> int:
+    try:
+        from ema_env.data import store
+        from ema_env.data.generate import generate
+        from ema_env.data.recipe import load_recipe
+    except ImportError as exc:
+        print(f"ema-env generate: needs pyarrow: pip install 'ema-env[data]' ({exc})", file=sys.stderr)
+        return 1
+    try:
+        recipe = load_recipe(args.recipe)
+        if args.episodes is not None:
+            recipe = recipe.with_episodes(args.episodes)
+        manifest = generate(recipe, args.out, workers=args.workers, scheduler=args.scheduler,
+                            overwrite=args.overwrite, progress=not args.no_progress,
+                            recipe_text=args.recipe.read_text())
+    except (ValueError, store.DatasetError) as exc:
+        print(f"ema-env generate: {exc}", file=sys.stderr)
+        return 1
+    episodes = sum(split["episodes"] for split in manifest["splits"].values())
+    print(f"{args.out}: {manifest['name']}, {episodes} episodes, {len(manifest['files'])} files "
+          f"(recipe {manifest['recipe_hash'][:12]}); check it with 'ema-env verify {args.out}'")
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    try:
+        from ema_env.data import store
+    except ImportError as exc:
+        print(f"ema-env verify: needs pyarrow: pip install 'ema-env[data]' ({exc})", file=sys.stderr)
+        return 1
+    problems = store.verify(args.dir)
+    if problems:
+        for problem in problems:
+            print(f"ema-env verify: {problem}", file=sys.stderr)
+        print(f"ema-env verify: {args.dir}: INVALID, {len(problems)} problem(s)", file=sys.stderr)
+        return 1
+    n_files = len(store.read_manifest(args.dir)["files"])
+    print(f"{args.dir}: OK ({n_files} files match manifest.json: sizes, SHA-256, Parquet row counts)")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ema-env`` with ``argv`` (default ``sys.argv[1:]``); return the exit status (2: bad arguments)."""
     parser = build_parser()
@@ -264,7 +332,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse reports errors (status 2) and --help (status 0) this way
         return int(exc.code) if isinstance(exc.code, int) else 2
-    handlers = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "info": _cmd_info}
+    handlers = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "info": _cmd_info,
+                "generate": _cmd_generate, "verify": _cmd_verify}
     try:
         return handlers[args.command](args)
     except _ArgumentError as exc:

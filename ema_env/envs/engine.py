@@ -103,9 +103,11 @@ _REBUILT = ("_arena", "command", "external", "extra", "obs0", "res_head0", "res_
 
 class Engine:
     """n sub-environments of one task. ``history`` sub-environments (the first ones) keep their episode's
-    traces for rendering."""
+    traces for rendering. With ``log_samples`` every sample of the episodes is kept, measured
+    (`log_measured`, (n, n_samples + 1, len(MEASURED_CHANNELS))) and true (`log_true`, (n, n_samples + 1,
+    N_CHANNELS)), for the dataset engine."""
 
-    def __init__(self, config: TaskConfig, n: int, history: int = 0) -> None:
+    def __init__(self, config: TaskConfig, n: int, history: int = 0, log_samples: bool = False) -> None:
         self.config = c = config
         self.n = n
         d = c.step_samples
@@ -130,6 +132,9 @@ class Engine:
         self.task_constants = TASKS[c.task].pack(c)
         self.measured = np.zeros(NM)
         self.values = np.zeros(N_CHANNELS)
+        n_log = c.n_samples + 1 if log_samples else 0
+        self.log_measured = np.zeros((n, n_log, NM))
+        self.log_true = np.zeros((n, n_log, N_CHANNELS))
         self.episodes: list[Episode | None] = [None] * n
         # per episode: its info with the values that change at every step set to placeholders
         self._info_templates: list[dict[str, Any]] = [self._info_template(0, 0, FAULT_CLASSES[0], SEVERITY_UNITS[0],
@@ -216,8 +221,12 @@ class Engine:
     def start(self, idx: Sequence[int], episode_seeds: Sequence[int]) -> None:
         """Start new episodes ``episode_seeds`` in the sub-environments ``idx``."""
         c = self.config
+        self.start_episodes(idx, [c.distribution.sample(int(s), c.duration_s, c.params) for s in episode_seeds])
+
+    def start_episodes(self, idx: Sequence[int], episodes: Sequence[Episode]) -> None:
+        """Start the drawn ``episodes`` in the sub-environments ``idx`` (one each)."""
+        c = self.config
         idx = np.asarray(idx, dtype=np.int64)
-        episodes = [c.distribution.sample(int(s), c.duration_s, c.params) for s in episode_seeds]
         self.plant.reset_scenarios(
             idx, params=[e.params for e in episodes], faults=[[e.fault] if e.fault is not None else []
                                                               for e in episodes],
@@ -253,7 +262,8 @@ class Engine:
             self.extra[:, i] = 0.0
             self.last_action[i] = 0.0
         self.plant.record(self.command[0], self.external[0], self.extra[0], self.rec, 0)
-        start(idx, self.rec, self.inp, self.tabs, self.ep, self.cnt, self.cfg, self.ring, self.obs, self.res)
+        start(idx, self.rec, self.inp, self.tabs, self.ep, self.cnt, self.cfg, self.ring, self.obs, self.res,
+              self.log_measured, self.log_true)
         for i in idx[idx < self.history].tolist():
             self.traces[i] = np.nan
             self._trace(i, 0, self.rec[i:i + 1, :, 0:1])

@@ -100,6 +100,9 @@ SLOTS: tuple[Slot, ...] = (
     Slot("ring", _F4, 4), Slot("obs", _F4, 2), Slot("res", _F8, 2),
     Slot("act", _F8, 1),            # the agents' actions: FD a class id, FTC the torque [N·m]
     Slot("measured", _F8, 1), Slot("values", _F8, 1),   # work arrays of one sample
+    # every sample of the episode, measured (n, n_log, NM) and true (n, n_log, N_CHANNELS), when the engine
+    # logs (the dataset engine); n_log = 0 otherwise
+    Slot("log_measured", _F8, 3), Slot("log_true", _F8, 3),
 )
 #: Index of each slot by name.
 SLOT = namedtuple("SlotIndex", [s.name for s in SLOTS])(*range(len(SLOTS)))
@@ -122,4 +125,5 @@ def arrays(arena):
                   view_4d(arena, s.tabs, f8), view_2d(arena, s.ep, f8), view_2d(arena, s.cnt, i8),
                   view_1d(arena, s.cfg, f8), view_1d(arena, s.task_constants, f8), view_4d(arena, s.ring, f4),
                   view_2d(arena, s.obs, f4), view_2d(arena, s.res, f8), view_1d(arena, s.act, f8),
-                  view_1d(arena, s.measured, f8), view_1d(arena, s.values, f8))
+                  view_1d(arena, s.measured, f8), view_1d(arena, s.values, f8), view_3d(arena, s.log_measured, f8),
+                  view_3d(arena, s.log_true, f8))

@@ -20,8 +20,8 @@ from ema_env.sensors import measured_sample
 from .layout import CFG, CNT, EP, NM, RES
 from .profiles import profile_value, standard_normal_pair
 
-__all__ = ["obs_codes_at", "profile", "fill_inputs", "labels", "measure_into", "write_window", "sample_pass",
-           "finish", "start"]
+__all__ = ["obs_codes_at", "profile", "fill_inputs", "labels", "measure_into", "log_sample", "write_window",
+           "sample_pass", "finish", "start"]
 
 
 @compiled
@@ -131,6 +131,16 @@ def write_window(i, k, ring, obs, cfg):
 
 
 @internal
+def log_sample(i, k, measured, values, log_measured, log_true):
+    """Keep sample ``k`` of sub-env ``i``, measured and true, when the engine logs its episodes."""
+    if log_measured.shape[1] > 0:
+        for c in range(measured.shape[0]):
+            log_measured[i, k, c] = measured[c]
+        for ch in range(values.shape[0]):
+            log_true[i, k, ch] = values[ch]
+
+
+@internal
 def sample_pass(i, a, blown):
     """Measure sub-env ``i``'s samples k0 + 1 … k0 + d of this step into its ring buffer (held at the last
     one if its plant blew up) and keep its last true channels."""
@@ -149,10 +159,14 @@ def sample_pass(i, a, blown):
                 z = ring[i, r0, q0, c]
                 ring[i, r, q, c] = z
                 ring[i, r, q + W, c] = z
+            if a.log_measured.shape[1] > 0:
+                log_sample(i, k0 + j, a.log_measured[i, k0 + j - 1], a.log_true[i, k0 + j - 1], a.log_measured,
+                           a.log_true)
             continue
         for ch in range(a.values.shape[0]):
             a.values[ch] = a.out[i, ch, j]
         measure_into(i, a.values, k0 + j, a.ep, a.cnt, cfg, a.measured)
+        log_sample(i, k0 + j, a.measured, a.values, a.log_measured, a.log_true)
         for c in range(no):
             z = _normalised(cfg, c, a.measured)
             ring[i, r, q, c] = z
@@ -179,9 +193,10 @@ def finish(i, a, reward, terminated, blown):
 
 
 @compiled
-def start(idx, rec, inp, tabs, ep, cnt, cfg, ring, obs, res):
+def start(idx, rec, inp, tabs, ep, cnt, cfg, ring, obs, res, log_measured, log_true):
     """First sample of new episodes of the sub-envs ``idx`` (plant at rest at t = 0, recorded in ``rec``):
-    the window is filled with it, the labels are those of t = 0, and the first step's inputs prepared."""
+    the window is filled with it (and logged), the labels are those of t = 0, and the first step's inputs
+    prepared."""
     m = np.empty(NM)
     values = np.empty(rec.shape[1])
     for i in idx:
@@ -189,6 +204,7 @@ def start(idx, rec, inp, tabs, ep, cnt, cfg, ring, obs, res):
             values[ch] = rec[i, ch, 0]
             res[i, RES.channels + ch] = rec[i, ch, 0]
         measure_into(i, values, 0, ep, cnt, cfg, m)
+        log_sample(i, 0, m, values, log_measured, log_true)
         for c in range(int(cfg[CFG.n_obs])):
             ring[i, :, :, c] = _normalised(cfg, c, m)
         write_window(i, 0, ring, obs, cfg)
