@@ -1,12 +1,19 @@
-"""Command-line interface: ``ema-env reproduce | simulate | info | verify`` (also ``python -m ema_env``).
+"""Command-line interface: ``ema-env reproduce | simulate | info | generate | verify | card | export-minari``
+(also ``python -m ema_env``).
 
 * ``reproduce --out DIR [--no-figures]``: the paper's Figs. 15-18 (`ema_env.reproduce`), PNG figures and
   ``DIR/figures.json``, and a short table of the key metrics.
 * ``simulate --level L --duration-s T --step-m A --step-time-s T0 --load-n F --load-time-s T1
   [--jam-n F --jam-onset-s T] --out FILE.csv|FILE.npz``: one step + load scenario, all channels written.
 * ``info``: version, model levels, the parameters of `EMAParams.paper` with their units, the channels.
+* ``generate RECIPE --out DIR [--workers N | --scheduler ADDRESS] [--episodes K] [--overwrite]``: generate or
+  resume a labelled fault dataset (`ema_env.data.generate`).
+* ``card DIR --out FILE``: the dataset card of a generated dataset (`ema_env.data.card`).
 * ``verify DIR``: check a dataset folder against its ``manifest.json`` (sizes, SHA-256, Parquet row counts,
   stray files; `ema_env.data.store.verify`): one OK line and status 0, or each problem on stderr and status 1.
+* ``export-minari DATASET_ID [--env ID] [--episodes N] [--policy zero|random] [--seed S] [--duration-s T]
+  [--data-path DIR]``: record environment episodes under a policy as a Minari dataset, with the fault labels
+  of every step in its infos (`ema_env.data.minari_export.export_minari`; needs ``ema-env[minari]``).
 
 Errors in the arguments exit with status 2 and a message on stderr.
 """
@@ -15,10 +22,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import math
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -87,6 +95,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
 def _non_negative_float(text: str) -> float:
     value = _finite_float(text)
     if value < 0.0:
@@ -100,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="ema-env", description="Flight-control EMA simulator (Fu, Maré & Fu "
                                      "2016): reproduce the paper's figures, run a scenario, show the model.")
-    sub = parser.add_subparsers(dest="command", metavar="{reproduce,simulate,info,generate,verify}")
+    sub = parser.add_subparsers(dest="command", metavar="{reproduce,simulate,info,generate,verify,card,export-minari}")
     sub.required = True
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Figs. 15-18 (figures and figures.json)")
@@ -143,6 +161,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     ver = sub.add_parser("verify", help="check a dataset folder against its manifest (sizes, SHA-256, row counts)")
     ver.add_argument("dir", type=Path, metavar="DIR", help="dataset folder (holding manifest.json)")
+
+    card = sub.add_parser("card", help="write the dataset card of a generated dataset")
+    card.add_argument("dir", type=Path, metavar="DIR", help="dataset folder (holding manifest.json)")
+    card.add_argument("--out", required=True, type=Path, metavar="FILE", help="card file, e.g. datasets/NAME.md")
+
+    from ema_env.envs import ENV_IDS
+
+    exp = sub.add_parser("export-minari", help="record env episodes under a policy as a Minari dataset "
+                         "(fault labels in the infos)")
+    exp.add_argument("dataset_id", metavar="DATASET_ID", help="Minari dataset id, (namespace/)name-vN, "
+                     "e.g. ema/fd-zero-v0")
+    exp.add_argument("--env", default=ENV_IDS[0], choices=ENV_IDS, metavar="ID",
+                     help=f"environment id, one of {', '.join(ENV_IDS)} (default {ENV_IDS[0]})")
+    exp.add_argument("--episodes", type=_positive_int, default=10, metavar="N", help="number of episodes (default 10)")
+    exp.add_argument("--policy", default="zero", choices=("zero", "random"),
+                     help="zero: always healthy / no torque correction; random: seeded action samples (default zero)")
+    exp.add_argument("--seed", type=_non_negative_int, default=0, metavar="S",
+                     help="episode k is reset with seed S + k (default 0)")
+    exp.add_argument("--duration-s", type=_positive_float, default=None, metavar="T",
+                     help="episode length [s] (default: the environment's, 10 s)")
+    exp.add_argument("--data-path", type=Path, default=None, metavar="DIR",
+                     help="Minari datasets folder (default: $MINARI_DATASETS_PATH, else ~/.minari/datasets)")
     return parser
 
 
@@ -284,27 +324,48 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _dataset_command(command: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """A command of the dataset engine: a one-line error when pyarrow is missing, and a bad recipe or an
+    invalid dataset reported on stderr with status 1."""
+
+    @functools.wraps(command)
+    def run(args: argparse.Namespace) -> int:
+        try:
+            from ema_env.data import store
+        except ImportError as exc:
+            print(f"ema-env {args.command}: needs pyarrow: pip install 'ema-env[data]' ({exc})", file=sys.stderr)
+            return 1
+        try:
+            return command(args)
+        except (ValueError, store.DatasetError) as exc:
+            print(f"ema-env {args.command}: {exc}", file=sys.stderr)
+            return 1
+
+    return run
+
+
+@_dataset_command
 def _cmd_generate(args: argparse.Namespace) -> int:
-    try:
-        from ema_env.data import store
-        from ema_env.data.generate import generate
-        from ema_env.data.recipe import load_recipe
-    except ImportError as exc:
-        print(f"ema-env generate: needs pyarrow: pip install 'ema-env[data]' ({exc})", file=sys.stderr)
-        return 1
-    try:
-        recipe = load_recipe(args.recipe)
-        if args.episodes is not None:
-            recipe = recipe.with_episodes(args.episodes)
-        manifest = generate(recipe, args.out, workers=args.workers, scheduler=args.scheduler,
-                            overwrite=args.overwrite, progress=not args.no_progress,
-                            recipe_text=args.recipe.read_text())
-    except (ValueError, store.DatasetError) as exc:
-        print(f"ema-env generate: {exc}", file=sys.stderr)
-        return 1
+    from ema_env.data.generate import generate
+    from ema_env.data.recipe import load_recipe
+
+    recipe = load_recipe(args.recipe)
+    if args.episodes is not None:
+        recipe = recipe.with_episodes(args.episodes)
+    manifest = generate(recipe, args.out, workers=args.workers, scheduler=args.scheduler, overwrite=args.overwrite,
+                        progress=not args.no_progress, recipe_text=args.recipe.read_text())
     episodes = sum(split["episodes"] for split in manifest["splits"].values())
     print(f"{args.out}: {manifest['name']}, {episodes} episodes, {len(manifest['files'])} files "
           f"(recipe {manifest['recipe_hash'][:12]}); check it with 'ema-env verify {args.out}'")
+    return 0
+
+
+@_dataset_command
+def _cmd_card(args: argparse.Namespace) -> int:
+    from ema_env.data.card import render_card
+
+    args.out.write_text(render_card(args.dir))
+    print(f"wrote {args.out}")
     return 0
 
 
@@ -325,6 +386,33 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_minari(args: argparse.Namespace) -> int:
+    try:
+        import minari  # noqa: F401
+    except ImportError as exc:
+        print(f"ema-env export-minari: needs minari: pip install 'ema-env[minari]' ({exc})", file=sys.stderr)
+        return 1
+    try:
+        import pyarrow  # noqa: F401  (Minari's Arrow storage)
+    except ImportError as exc:
+        print(f"ema-env export-minari: needs pyarrow: pip install 'ema-env[minari,data]' ({exc})", file=sys.stderr)
+        return 1
+    from ema_env.data.minari_export import export_minari
+
+    env_kwargs = {} if args.duration_s is None else {"duration_s": args.duration_s}
+    try:
+        dataset = export_minari(args.dataset_id, env_id=args.env, n_episodes=args.episodes, policy=args.policy,
+                                seed=args.seed, env_kwargs=env_kwargs, data_path=args.data_path)
+    except ValueError as exc:
+        print(f"ema-env export-minari: {exc}", file=sys.stderr)
+        return 1
+    hint = "" if args.data_path is None else f" with MINARI_DATASETS_PATH={args.data_path.resolve()}"
+    print(f"{dataset.storage.data_path.parent}: {args.dataset_id}, {dataset.total_episodes} episodes, "
+          f"{dataset.total_steps} steps of {args.env} under the {args.policy} policy (seeds {args.seed}.."
+          f"{args.seed + args.episodes - 1}); read it with minari.load_dataset({args.dataset_id!r}){hint}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ema-env`` with ``argv`` (default ``sys.argv[1:]``); return the exit status (2: bad arguments)."""
     parser = build_parser()
@@ -333,7 +421,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse reports errors (status 2) and --help (status 0) this way
         return int(exc.code) if isinstance(exc.code, int) else 2
     handlers = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "info": _cmd_info,
-                "generate": _cmd_generate, "verify": _cmd_verify}
+                "generate": _cmd_generate, "verify": _cmd_verify, "card": _cmd_card,
+                "export-minari": _cmd_export_minari}
     try:
         return handlers[args.command](args)
     except _ArgumentError as exc:

@@ -3,9 +3,12 @@
 Numba keys a cached function on its own source file only, but the kernel inlines the physics laws, the
 parameter layout and the levels from other files, and the environments' compiled passes link the kernel
 in: a change in any of those files would otherwise load stale machine code (silently wrong physics).
-So every compiled function of `ema_env` is cached under a directory named by `SOURCES_HASH`, a hash of
-all the package's Python sources and of the numba version, and that hash is also the source stamp numba
-checks in each cache index: code compiled from other sources is never found, wherever it lies.
+So every compiled function of `ema_env` is cached under a directory named by `SOURCES_HASH`, a hash of the
+package's compiled sources (`compiled_sources`: every module that uses numba, and every package module
+those import, found from their import statements) and of the numba version, and that hash is also the
+source stamp numba checks in each cache index: code compiled from other sources is never found, wherever
+it lies. Modules that compiled code never sees (the command line, the dataset engine, the reproduction of
+the paper) can change without a recompile.
 
 The cache root, the first that applies:
 
@@ -26,6 +29,7 @@ run is not silent.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 import shutil
@@ -46,9 +50,51 @@ COMPILE_NOTICE = ("ema_env: compiling {what} for this machine, about 10 s a mode
                   "one core (once: later processes load it from {where})")
 
 
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path, modules: dict[str, Path]) -> tuple[set[str], bool]:
+    """The package modules ``path`` imports, and whether it imports numba (directly or through ema_env.jit)."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    uses_numba = False
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        targets: list[str] = []
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base for alias in node.names]
+        for target in targets:
+            uses_numba |= target == "numba" or target.startswith(("numba.", "ema_env.jit"))
+            while target:
+                if target in modules and target != name:
+                    found.add(target)
+                    break
+                target = target.rpartition(".")[0]
+    return found, uses_numba
+
+
 def compiled_sources() -> list[Path]:
-    """Every Python source of the package, in a fixed order: all of them may end up in compiled code."""
-    return sorted(PACKAGE.rglob("*.py"), key=lambda p: p.relative_to(PACKAGE).as_posix())
+    """The package's sources that can end up in compiled code, in a fixed order: the modules that use
+    numba, and the package modules they import, transitively (their constants, layouts and laws are
+    frozen into the machine code). Read from the import statements, not kept by hand."""
+    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph = {name: _imports(path, modules) for name, path in modules.items()}
+    todo = [name for name, (_, uses_numba) in graph.items() if uses_numba]
+    keep: set[str] = set()
+    while todo:
+        name = todo.pop()
+        if name not in keep:
+            keep.add(name)
+            todo.extend(graph[name][0])
+    return sorted((modules[name] for name in keep), key=lambda p: p.relative_to(PACKAGE).as_posix())
 
 
 def _sources_hash() -> str:

@@ -81,7 +81,8 @@ def test_engine_arrays_stay_in_the_arena_when_it_is_repacked(env_id):
     assert eng._arena is not first
     for slot in SLOTS:
         owner, attr = eng._slot_owner(slot.name)
-        assert np.shares_memory(getattr(owner, attr), eng._arena), slot.name
+        array = getattr(owner, attr)
+        assert array.size == 0 or np.shares_memory(array, eng._arena), slot.name     # (empty: the sample logs)
     action = envs[0].action_space.sample() * 0
     runs = [np.array([env.step(action)[0] for _ in range(40)]) for env in envs]
     np.testing.assert_array_equal(runs[0], runs[1])
@@ -105,6 +106,7 @@ def test_engine_slots_are_the_arrays_compiled_code_reads():
     for slot, pointer in zip(SLOTS, pointers, strict=True):
         owner, attr = eng._slot_owner(slot.name)
         array = getattr(owner, attr)
-        assert array.ctypes.data == pointer, slot.name
+        assert array.size == 0 or array.ctypes.data == pointer, slot.name   # an empty view's address is arbitrary
         assert array.dtype == slot.dtype and array.ndim == slot.ndim, slot.name
-    assert len(set(pointers)) == len(SLOTS)
+    sizes = [getattr(*eng._slot_owner(slot.name)).size for slot in SLOTS]
+    assert len({p for p, size in zip(pointers, sizes, strict=True) if size}) == sum(1 for size in sizes if size)

@@ -191,3 +191,36 @@ def test_the_command_line_generates_a_smaller_copy(tmp_path):
     manifest = json.loads((out / "manifest.json").read_text())
     assert all(manifest["splits"][s]["episodes"] == 2 for s in SPLITS)
     assert store.verify(out) == []
+
+
+def _card_counts(text: str) -> dict[str, dict[str, int]]:
+    from ema_env.data.card import COUNTS_HEADING
+    lines = text.split(COUNTS_HEADING, 1)[1].strip().splitlines()
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = {}
+    for line in lines[2:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = {name: int(v) for name, v in zip(header[1:], cells[1:], strict=True)}
+    return rows
+
+
+def test_the_committed_cards_counts_match_the_data(mini):
+    """The mini card's table of episodes per split and class is what its generated data hold; v0's is what
+    its recipe plans (generation follows the plan, tested above on mini)."""
+    from ema_env.data.card import episode_counts, render_card
+    from ema_env.faults import FAULT_CLASSES
+    recipe, root = mini
+    committed = _card_counts((ROOT / "datasets" / "ema-fdi-mini.md").read_text())
+    data = episode_counts(root)
+    for split in SPLITS:
+        assert committed[split] == {**data[split], "all": sum(data[split].values())}
+    assert _card_counts(render_card(root)) == committed
+    v0 = load_recipe(ROOT / "datasets" / "ema-fdi-v0.toml")
+    card = (ROOT / "datasets" / "ema-fdi-v0.md").read_text()
+    assert v0.hash in card
+    for split, row in _card_counts(card).items():
+        if split in SPLITS:
+            planned = {c: v0.class_counts(split).get(c, 0) for c in FAULT_CLASSES}
+            assert row == {**planned, "all": len(v0.plan(split))}

@@ -68,10 +68,18 @@ def test_package_functions_are_cached_under_the_sources_hash():
     assert karam_friction_magnitude_n._cache._impl.locator.get_source_stamp() == numba_cache.SOURCES_HASH
 
 
-def test_sources_cover_every_module_of_the_package():
+def test_sources_are_the_modules_compiled_code_can_see():
+    """Every module with compiled code and what it imports from the package (found from the imports, so a
+    new law or layout module is covered without a list to keep), and not the modules it never sees."""
     names = {p.relative_to(PACKAGE).as_posix() for p in numba_cache.compiled_sources()}
-    assert {"kernel/model.py", "kernel/batch.py", "physics/friction.py", "params.py", "levels.py",
-            "envs/engine.py", "envs/passes.py", "sensors.py"} <= names
+    assert {"kernel/model.py", "kernel/batch.py", "kernel/layout.py", "physics/friction.py", "physics/numerics.py",
+            "params.py", "levels.py", "envs/engine.py", "envs/passes.py", "envs/layout.py", "envs/task_fd.py",
+            "sensors.py", "jit.py", "pipeline.py"} <= names
+    assert not names & {"cli.py", "reproduce.py", "data/generate.py", "data/recipe.py", "__init__.py"}
+    for path in PACKAGE.rglob("*.py"):
+        text = path.read_text()
+        if "from ema_env.jit import" in text or "from numba" in text:
+            assert path.relative_to(PACKAGE).as_posix() in names, path
 
 
 def test_prune_removes_other_versions_of_the_own_root_and_old_ones_of_a_shared_root(tmp_path):
