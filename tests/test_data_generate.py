@@ -4,6 +4,7 @@ detectability agree with the episodes table."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -157,6 +158,32 @@ def test_a_killed_run_resumes_without_duplicates(mini, tmp_path):
     assert store.verify(out) == []
     ids = [i for split in SPLITS for i in _read(out, "episodes", split)["episode_id"].tolist()]
     assert len(ids) == len(set(ids)) == sum(len(recipe.plan(s)) for s in SPLITS)
+
+
+def _dies_once_on_shard_1(recipe, spec):
+    """A worker that kills its own process the first time it gets shard 1 of train (marker file: once)."""
+    from ema_env.data.generate import shard_files
+    marker = Path(os.environ["EMA_ENV_TEST_MARKER"])
+    if spec.split == "train" and spec.shard == 1 and not marker.exists():
+        marker.write_text("died")
+        os._exit(1)
+    return shard_files(recipe, spec)
+
+
+def test_a_worker_that_dies_costs_only_its_shard(mini, tmp_path, monkeypatch):
+    from ema_env.data import generate as generation
+    recipe, root = mini
+    monkeypatch.setenv("EMA_ENV_TEST_MARKER", str(tmp_path / "died"))
+    written: dict = {}
+    todo = generation.plan_shards(recipe)
+    generation._run_local(recipe, todo, 2, lambda spec, files: written.setdefault(spec, files),
+                          work=_dies_once_on_shard_1)
+    assert (tmp_path / "died").exists()                            # a worker did die
+    assert set(written) == set(todo)                               # every shard came back, once
+    reference = {f["path"]: f["sha256"] for f in json.loads((root / "manifest.json").read_text())["files"]}
+    for spec, files in written.items():
+        for kind, (data, _) in files.items():
+            assert hashlib.sha256(data).hexdigest() == reference[spec.relative(kind)]
 
 
 def test_a_corrupt_shard_is_regenerated_on_resume(mini, tmp_path):

@@ -12,8 +12,10 @@ A shard is a fixed range of episodes of one split. Its content depends on the re
 only, so the bytes are identical whatever the number of workers or the scheduler. Workers return the
 shard's Parquet files as bytes; this process writes them atomically (`ema_env.data.store.atomic_write`),
 then the shard's record, and the manifest last. Re-running on a partial output keeps every shard whose
-record and files check out and regenerates the others; a worker that dies costs its shard only (the
-local pool is rebuilt and the shard resubmitted; Dask reschedules it by itself).
+record and files check out and regenerates the others. A worker that dies costs only the shards in flight
+at that moment: the shards already returned are on disk, the local pool is rebuilt and the lost shards are
+resubmitted (a dead process breaks a `concurrent.futures` pool, so the other workers' current shards are
+redone too); Dask reschedules the lost worker's shard by itself.
 
 Detectability: every faulty episode is also run as its healthy twin (the same episode with the fault
 removed: same seed, mission, conditions and sensor noise stream). ``detectable_from_s`` is the first time
@@ -324,10 +326,13 @@ def _class_counts(root: Path, split: str) -> dict[str, int]:
 # ---- execution ----
 
 def _run_local(recipe: Recipe, todo: list[ShardSpec], workers: int,
-               done: Callable[[ShardSpec, dict[str, tuple[bytes, int]]], None]) -> None:
+               done: Callable[[ShardSpec, dict[str, tuple[bytes, int]]], None],
+               work: Callable[[Any, ShardSpec], dict[str, tuple[bytes, int]]] = shard_files) -> None:
+    """Run ``work`` (a module-level function, `shard_files`) on every shard of ``todo`` in ``workers``
+    processes; a shard whose process dies is resubmitted to a new pool, `SHARD_RETRIES` times at most."""
     if workers <= 1:
         for spec in todo:
-            done(spec, shard_files(recipe, spec))
+            done(spec, work(recipe, spec))
         return
     sent = recipe.to_dict()
     tries = dict.fromkeys(todo, 0)
@@ -335,7 +340,7 @@ def _run_local(recipe: Recipe, todo: list[ShardSpec], workers: int,
     context = multiprocessing.get_context("spawn")
     while pending:
         with concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = {pool.submit(shard_files, sent, spec): spec for spec in pending}
+            futures = {pool.submit(work, sent, spec): spec for spec in pending}
             pending = []
             for future in concurrent.futures.as_completed(futures):
                 spec = futures[future]

@@ -1,0 +1,781 @@
+"""Speed of dataset generation, writing included, at 1 and 2 local workers, against `simulate_batch` at
+the same output rate in the same run; bytes on disk per simulated second and peak memory.
+
+Generation is ``ema_env.data.generate.generate(recipe, out_dir, workers=w, progress=False)`` on the recipe
+``datasets/ema-fdi-v0.toml`` shrunk with ``recipe.with_episodes(k)`` (at most k episodes per split), into
+a fresh temporary directory per run, at two sizes (k and 2k episodes per split) and 1 and 2 workers.
+Every faulty episode is also simulated as its healthy twin (same duration) for the detectability labels,
+so the simulated time of a run is the episodes' duration plus the faulty episodes' duration again;
+the twins are counted. The reference is ``ema_env.simulate_batch(level="full", ...)`` at the recipe's
+output rate (1 kHz) on a batch of ``recipe.shard_episodes`` scenarios of the recipe's duration, with the
+drawn step commands, load steps, wear and cooling-loss faults of ``benchmarks/kernel_speed.py``.
+
+Each measurement is the best (shortest wall time) of a few repetitions after an untimed warm-up (numba
+compilation, or the load of the compiled code from the cache; each worker count warmed up once). The
+repetitions are interleaved: in each round, for each worker count, the reference, then both sizes (in
+alternating order from round to round), so that a change in the machine's load hits every case alike.
+For each run the script records:
+
+- the wall time (`time.perf_counter`) and the CPU time of this process and its children (user + system,
+  `resource.getrusage` ``RUSAGE_SELF`` + ``RUSAGE_CHILDREN``: the workers are joined, so counted, when
+  `generate` returns);
+- the bytes on disk: the sum of the manifest's file sizes, split by kind (episodes, samples, true,
+  twins), per stored simulated second (the episodes' duration; the twins are not stored by this
+  recipe), and every file of the directory (shard records and manifest included);
+- memory, from ``/proc`` (Linux): this process's peak resident set (its ``VmHWM``, reset before the run
+  through ``/proc/self/clear_refs``), the largest peak of a worker, and the largest sum of the resident
+  sets of this process and its workers, sampled every `MEMORY_SAMPLE_S`. ``ru_maxrss`` of
+  ``RUSAGE_SELF`` and ``RUSAGE_CHILDREN`` is recorded too, for the whole run of the script: Linux
+  starts a spawned worker's count from the memory of the process it was forked from, so the children's
+  figure is at least this process's own peak and says nothing of the workers.
+
+Rates: simulated seconds per wall second (twins included), the same per core (divided by min(workers,
+cores), cores being the CPUs this process may run on), and episodes per second. Targets: generation per
+core ≥ `TARGET_RATIO_PER_CORE` × the reference's simulated seconds per wall second (at 1 and at 2
+workers, at the larger size); cost linear in the number of episodes (wall time per episode at 2k over
+that at k ≤ `TARGET_LINEARITY`); the largest peak resident set ≤ `TARGET_PEAK_RSS_BYTES`, whatever the
+size (its growth from k to 2k is extrapolated to the full recipe).
+
+One shard (``recipe.shard_episodes`` episodes of the train split, 1 worker) is also profiled with
+cProfile and its time split into the plant's RK4 steps, the sensor pass, engine set-up, table building,
+Parquet encoding, checksums, file writes and the rest (`PROFILE_PARTS`); the top entries by cumulative
+time are written next to the JSON (``dataset_speed_profile.txt``).
+
+Writes ``benchmarks/results/dataset_speed.json`` and prints Markdown tables (`render_table`). Run from
+the repository root:
+
+    python benchmarks/dataset_speed.py            # about 2-3 minutes once compiled
+    python benchmarks/dataset_speed.py --quick    # smoke test (1 and 2 episodes per split), ~30 s
+    python benchmarks/dataset_speed.py --table benchmarks/results/dataset_speed.json   # the tables again
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import dataclasses
+import datetime
+import io
+import json
+import math
+import os
+import pstats
+import re
+import resource
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import _machine  # noqa: F401  (first: one thread for every numerical library, inherited by the workers)
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+import pyarrow  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import ema_env  # noqa: E402
+from ema_env import numba_cache  # noqa: E402
+from ema_env.data.generate import DATA_KINDS, generate, plan_shards  # noqa: E402
+from ema_env.data.recipe import SPLITS, Recipe, load_recipe  # noqa: E402
+from ema_env.faults import FAULT_CLASSES  # noqa: E402
+
+DEFAULT_OUT = ROOT / "benchmarks" / "results" / "dataset_speed.json"
+RECIPE_PATH = ROOT / "datasets" / "ema-fdi-v0.toml"
+
+#: Targets: generation per core over `simulate_batch` (simulated seconds per wall second); wall time per
+#: episode at 2k episodes per split over that at k; the largest peak resident set [bytes].
+TARGET_RATIO_PER_CORE = 0.6
+TARGET_LINEARITY = 1.1
+TARGET_PEAK_RSS_BYTES = 2.0e9
+#: Interval of the memory sampler [s].
+MEMORY_SAMPLE_S = 0.05
+#: Entries of the profile report, by cumulative time.
+PROFILE_TOP = 30
+#: ``ru_maxrss`` unit: kilobytes on Linux, bytes on macOS.
+_MAXRSS_BYTES = 1 if sys.platform == "darwin" else 1024
+
+
+@dataclass(frozen=True)
+class Config:
+    """Sizes of one run."""
+
+    sizes: tuple[int, int]
+    """Episodes per split: k and 2k (`Recipe.with_episodes`)."""
+    workers: tuple[int, ...]
+    repeats: int
+    profile_episodes: int | None
+    """Episodes of the profiled shard (None: ``recipe.shard_episodes``)."""
+    quick: bool
+
+    @classmethod
+    def full(cls) -> Config:
+        return cls(sizes=(50, 100), workers=(1, 2), repeats=3, profile_episodes=None, quick=False)
+
+    @classmethod
+    def smoke(cls) -> Config:
+        return cls(sizes=(1, 2), workers=(1, 2), repeats=1, profile_episodes=2, quick=True)
+
+
+def cores() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+# ---------------------------------------------------------------------------------------------------------
+# measuring helpers
+
+
+def _cpu_and_maxrss() -> tuple[float, int, int]:
+    """CPU time [s] of this process and its waited-for children, and ``ru_maxrss`` of both [bytes]."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime, me.ru_maxrss * _MAXRSS_BYTES,
+            kids.ru_maxrss * _MAXRSS_BYTES)
+
+
+def _status_kb(pid: int | str, field: str) -> int | None:
+    """A ``kB`` field of ``/proc/<pid>/status`` (``VmRSS``, ``VmHWM``), or None."""
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    match = re.search(rf"^{field}:\s+(\d+)\s+kB", text, re.M)
+    return int(match.group(1)) if match else None
+
+
+def _descendants(pid: int) -> list[int]:
+    """The live descendants of ``pid`` (``/proc/<pid>/task/<tid>/children``)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            tasks = os.listdir(f"/proc/{p}/task")
+        except OSError:
+            continue
+        for tid in tasks:
+            try:
+                kids = [int(c) for c in Path(f"/proc/{p}/task/{tid}/children").read_text().split()]
+            except OSError:
+                continue
+            out.extend(kids)
+            todo.extend(kids)
+    return out
+
+
+class TreeMemory:
+    """Peak memory of this process and its descendants over a ``with`` block, from ``/proc`` (Linux).
+
+    On entry this process's ``VmHWM`` is reset (``/proc/self/clear_refs``, value 5) and a thread starts
+    sampling, every `MEMORY_SAMPLE_S`, the ``VmRSS`` and ``VmHWM`` of this process and of each descendant.
+    `result` gives this process's peak (``VmHWM`` at the end; since the reset when it worked), the largest
+    ``VmHWM`` seen of a descendant, and the largest sampled sum of the resident sets; None where ``/proc``
+    is not readable.
+    """
+
+    def __init__(self, interval_s: float = MEMORY_SAMPLE_S) -> None:
+        self.interval_s = interval_s
+        self.reset = False
+        self.peaks: dict[int, int] = {}
+        self.total_kb = 0
+        self.samples = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _sample(self) -> None:
+        me = os.getpid()
+        total = 0
+        for pid in (me, *_descendants(me)):
+            rss, hwm = _status_kb(pid, "VmRSS"), _status_kb(pid, "VmHWM")
+            if rss is None:
+                continue
+            total += rss
+            if pid != me and hwm is not None:
+                self.peaks[pid] = max(self.peaks.get(pid, 0), hwm)
+        self.total_kb = max(self.total_kb, total)
+        self.samples += 1
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval_s):
+            self._sample()
+
+    def __enter__(self) -> TreeMemory:
+        try:
+            Path("/proc/self/clear_refs").write_text("5")
+            self.reset = True
+        except OSError:
+            self.reset = False
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._sample()
+
+    def result(self) -> dict[str, Any]:
+        own = _status_kb("self", "VmHWM")
+        kb = lambda v: None if v is None else int(v) * 1024  # noqa: E731
+        return {"self_peak_bytes": kb(own), "self_peak_since_reset": self.reset,
+                "worker_peak_bytes": kb(max(self.peaks.values())) if self.peaks else None,
+                "workers_seen": len(self.peaks),
+                "total_peak_sampled_bytes": kb(max(self.total_kb, own or 0)) if own is not None else None,
+                "samples": self.samples}
+
+
+def timed(run: Callable[[], Any]) -> tuple[Any, dict[str, float]]:
+    """``run()``'s value, with its wall time and the CPU time of this process and its children [s]."""
+    cpu0 = _cpu_and_maxrss()[0]
+    t0 = time.perf_counter()
+    value = run()
+    wall = time.perf_counter() - t0
+    cpu = _cpu_and_maxrss()[0] - cpu0
+    return value, {"wall_s": wall, "cpu_s": cpu}
+
+
+# ---------------------------------------------------------------------------------------------------------
+# generation
+
+
+def _shard_layout(recipe: Recipe) -> dict[str, Any]:
+    shards = plan_shards(recipe)
+    return {"shards": len(shards), "shard_episodes": sorted({s.stop - s.start for s in shards})}
+
+
+def run_generation(recipe: Recipe, workers: int, work_dir: Path | None) -> dict[str, Any]:
+    """One timed generation of ``recipe`` into a fresh temporary directory (removed afterwards)."""
+    tmp = Path(tempfile.mkdtemp(prefix="dataset_speed-", dir=work_dir))
+    try:
+        out = tmp / "dataset"
+        with TreeMemory() as memory:
+            manifest, timing = timed(lambda: generate(recipe, out, workers=workers, progress=False))
+        by_kind = dict.fromkeys((*DATA_KINDS, "other"), 0)
+        for f in manifest["files"]:
+            kind = f["path"].split("/", 1)[0]
+            by_kind[kind if kind in by_kind else "other"] += int(f["bytes"])
+        directory_bytes = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    episodes = sum(s["episodes"] for s in manifest["splits"].values())
+    healthy = sum(s["class_counts"].get(FAULT_CLASSES[0], 0) for s in manifest["splits"].values())
+    duration = recipe.duration_s
+    faulty = episodes - healthy
+    return {**timing, "episodes": episodes, "faulty_episodes": faulty, "episode_s": episodes * duration,
+            "twin_s": faulty * duration, "simulated_s": (episodes + faulty) * duration,
+            "manifest_bytes": sum(by_kind.values()), "manifest_bytes_by_kind": by_kind,
+            "directory_bytes": directory_bytes, "memory": memory.result(),
+            "generation_time_s_in_manifest": manifest["generation_time_s"]}
+
+
+# ---------------------------------------------------------------------------------------------------------
+# reference: simulate_batch
+
+
+def reference_inputs(n: int, duration_s: float, rate_hz: float) -> dict[str, Any]:
+    """The arguments of `simulate_batch` for ``n`` scenarios of ``benchmarks/kernel_speed.py``'s batch
+    (`kernel_speed.varied_scenarios`), held on the output grid."""
+    import kernel_speed  # here, not at the top: the workers import this script, and need none of it
+
+    scens = kernel_speed.varied_scenarios(n, duration_s)
+    t_s = np.arange(round(duration_s * rate_hz) + 1) / rate_hz
+    return {"level": "full", "duration_s": duration_s,
+            "position_command_m": np.stack([s.mission.command(t_s) for s in scens]),
+            "external_force_n": np.stack([s.mission.load(t_s) for s in scens]),
+            "faults": [list(s.faults) for s in scens], "params": [s.params for s in scens],
+            "ambient_temperature_degc": [s.ambient_temperature_degc for s in scens],
+            "output_rate_hz": rate_hz, "on_blowup": "flag", "variation": kernel_speed.BATCH_VARIATION}
+
+
+def _reference_call(inputs: dict[str, Any]) -> ema_env.BatchTrajectory:
+    kwargs = {k: v for k, v in inputs.items() if k not in ("level", "duration_s", "position_command_m",
+                                                           "external_force_n", "variation")}
+    return ema_env.simulate_batch(inputs["level"], inputs["duration_s"], inputs["position_command_m"],
+                                  inputs["external_force_n"], **kwargs)
+
+
+def warm_up_reference(inputs: dict[str, Any]) -> None:
+    """Two output samples of two scenarios: compiles (or loads) the batch kernel, untimed."""
+    short = dict(inputs, duration_s=2.0 / inputs["output_rate_hz"],
+                 position_command_m=inputs["position_command_m"][:2, :3],
+                 external_force_n=inputs["external_force_n"][:2, :3],
+                 faults=inputs["faults"][:2], params=inputs["params"][:2],
+                 ambient_temperature_degc=inputs["ambient_temperature_degc"][:2])
+    _reference_call(short)
+
+
+def run_reference(inputs: dict[str, Any]) -> dict[str, Any]:
+    """One timed `simulate_batch` of the reference batch."""
+    traj, timing = timed(lambda: _reference_call(inputs))
+    n = len(inputs["params"])
+    out = {**timing, "scenarios": n, "simulated_s": n * inputs["duration_s"],
+           "n_diverged": int(np.sum(traj.diverged)), "output_bytes": int(traj.channels.nbytes)}
+    del traj
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------
+# profile of one shard
+
+#: How the profiled time of one shard is split: key, description, and the functions whose cumulative time
+#: counts (path suffix, function name; a name ending in "*" is a prefix). Within an entry the largest
+#: match of each function counts (a function nested in one of the same name is not counted twice).
+#: "step_python" is `Engine.step` less the two compiled passes it calls; "disk_writes" is
+#: `store.atomic_write` less the checksums it computes.
+PROFILE_PARTS: tuple[tuple[str, str, tuple[tuple[str, str], ...]], ...] = (
+    ("plant_rk4", "simulation: the plant's RK4 steps (compiled, called by `Engine.step`)",
+     (("ema_env/envs/engine.py", "_plant_step_*"),)),
+    ("sensor_pass", "simulation: sensors, noise and the per-sample logs (compiled `task_fd.post`)",
+     (("ema_env/envs/task_fd.py", "post"),)),
+    ("step_python", "simulation: `Engine.step`'s Python around the two passes", ()),
+    ("engine_setup", "engine set-up: `Engine(...)`, `start_episodes` (arena copies, mission profiles)",
+     (("ema_env/envs/engine.py", "__init__"), ("ema_env/envs/engine.py", "start_episodes"))),
+    ("episode_draws", "episode draws (`EpisodeDistribution.sample`)",
+     (("ema_env/envs/scenario.py", "sample"),)),
+    ("detectability", "detectability labels (`detectable_from_s`)",
+     (("ema_env/data/generate.py", "detectable_from_s"),)),
+    ("tables", "Arrow tables (`_samples_table`, `_true_table`, `_episodes_table`)",
+     (("ema_env/data/generate.py", "_samples_table"), ("ema_env/data/generate.py", "_true_table"),
+      ("ema_env/data/generate.py", "_episodes_table"))),
+    ("parquet", "Parquet encoding (`store.parquet_bytes`)", (("ema_env/data/store.py", "parquet_bytes"),)),
+    ("checksums", "SHA-256 of the files (in `store.atomic_write`)", ()),
+    ("disk_writes", "file writes: temporary file, fsync, rename (`store.atomic_write` less its checksum)", ()),
+    ("manifest", "manifest and class counts (`_manifest`, `store.write_manifest`)",
+     (("ema_env/data/generate.py", "_manifest"), ("ema_env/data/store.py", "write_manifest"))),
+)
+
+_Key = tuple[str, int, str]
+
+
+def _matches(stats: dict[_Key, Any], suffix: str, name: str) -> list[_Key]:
+    prefix = name.endswith("*")
+    return [k for k in stats
+            if Path(k[0]).as_posix().endswith(suffix)
+            and (k[2].startswith(name[:-1]) if prefix else k[2] == name)]
+
+
+def _cumulative(stats: dict[_Key, Any], suffix: str, name: str) -> float:
+    return max((stats[k][3] for k in _matches(stats, suffix, name)), default=0.0)
+
+
+def _called_from(stats: dict[_Key, Any], callees: Sequence[_Key], callers: Sequence[_Key]) -> float:
+    """Cumulative time of ``callees`` when called from ``callers`` [s] (cProfile's per-caller edges)."""
+    total = 0.0
+    for callee in callees:
+        edges = stats[callee][4]
+        total += sum(edges[c][3] for c in callers if c in edges)
+    return total
+
+
+def breakdown(stats: dict[_Key, Any]) -> dict[str, Any]:
+    """The parts of `PROFILE_PARTS` from a `pstats.Stats.stats` dict, with the total (`generate`'s
+    cumulative time) and the rest."""
+    total = _cumulative(stats, "ema_env/data/generate.py", "generate")
+    parts: dict[str, float] = {}
+    for key, _, functions in PROFILE_PARTS:
+        parts[key] = sum(_cumulative(stats, suffix, name) for suffix, name in functions)
+    step = _matches(stats, "ema_env/envs/engine.py", "step")
+    passes = _matches(stats, "ema_env/envs/engine.py", "_plant_step_*") + _matches(stats, "ema_env/envs/task_fd.py",
+                                                                                   "post")
+    parts["step_python"] = max(0.0, sum(stats[k][3] for k in step) - _called_from(stats, passes, step))
+    writes = _matches(stats, "ema_env/data/store.py", "atomic_write")
+    hashing = [k for k in stats if k[0] == "~" and ("sha256" in k[2] or "hexdigest" in k[2])]
+    parts["checksums"] = _called_from(stats, hashing, writes)
+    parts["disk_writes"] = max(0.0, sum(stats[k][3] for k in writes) - parts["checksums"])
+    other = total - sum(parts.values())
+    return {"total_s": total, "parts_s": parts, "other_s": other,
+            "shares": {k: (v / total if total > 0 else None) for k, v in {**parts, "other": other}.items()}}
+
+
+def _shorten_paths(text: str) -> str:
+    roots = sorted({str(Path(p).resolve()) for p in sys.path if p and Path(p).is_dir()}, key=len, reverse=True)
+    for root in roots:
+        text = text.replace(root.rstrip("/") + "/", "")
+    return text
+
+
+def one_shard_recipe(recipe: Recipe, episodes: int) -> Recipe:
+    """``recipe`` with ``episodes`` episodes of its first split (at most one shard) and none elsewhere."""
+    n = min(episodes, recipe.shard_episodes)
+    return dataclasses.replace(recipe, splits=tuple(dataclasses.replace(s, episodes=n if s.name == SPLITS[0] else 0)
+                                                    for s in recipe.splits))
+
+
+def profile_shard(recipe: Recipe, episodes: int, repeats: int, work_dir: Path | None, report: Path) -> dict[str, Any]:
+    """One shard at 1 worker: best of ``repeats`` unprofiled runs, then one under cProfile, split into
+    `PROFILE_PARTS`; the top `PROFILE_TOP` entries by cumulative time written to ``report``."""
+    shard = one_shard_recipe(recipe, episodes)
+    plain = [run_generation(shard, 1, work_dir) for _ in range(repeats)]
+    best = min(plain, key=lambda r: r["wall_s"])
+    tmp = Path(tempfile.mkdtemp(prefix="dataset_speed-profile-", dir=work_dir))
+    profiler = cProfile.Profile()
+    try:
+        profiler.enable()
+        generate(shard, tmp / "dataset", workers=1, progress=False)
+        profiler.disable()
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    stats = pstats.Stats(profiler)
+    parts = breakdown(stats.stats)  # type: ignore[attr-defined]
+    buf = io.StringIO()
+    pstats.Stats(profiler, stream=buf).sort_stats("cumulative").print_stats(PROFILE_TOP)
+    report.parent.mkdir(parents=True, exist_ok=True)
+    report.write_text(f"cProfile of one shard ({best['episodes']} episodes of split {SPLITS[0]}, "
+                      f"{best['faulty_episodes']} twins), generate(..., workers=1); top {PROFILE_TOP} by cumulative "
+                      f"time\n\n" + _shorten_paths(buf.getvalue()))
+    return {"episodes": best["episodes"], "faulty_episodes": best["faulty_episodes"],
+            "simulated_s": best["simulated_s"], "unprofiled_wall_s": best["wall_s"],
+            "unprofiled_cpu_s": best["cpu_s"], "unprofiled_all_wall_s": [r["wall_s"] for r in plain],
+            "report": _rel(report), **parts,
+            "parts": {k: d for k, d, _ in PROFILE_PARTS}}
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the run
+
+
+def _best(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    best = dict(min(runs, key=lambda r: r["wall_s"]))
+    best["all_wall_s"] = [r["wall_s"] for r in runs]
+    best["all_cpu_s"] = [r["cpu_s"] for r in runs]
+    best["repeats"] = len(runs)
+    return best
+
+
+def _peak_of(runs: list[dict[str, Any]]) -> int | None:
+    """The larger of this process's and a worker's peak resident set over a case's repetitions [bytes]."""
+    values = [v for r in runs for v in (r["memory"]["self_peak_bytes"], r["memory"]["worker_peak_bytes"])
+              if v is not None]
+    return max(values) if values else None
+
+
+def summarise(cfg: Config, recipe: Recipe, cases: dict[tuple[int, int], list[dict[str, Any]]],
+              reference_runs: list[dict[str, Any]], n_cores: int, maxrss: tuple[int, int]) -> dict[str, Any]:
+    """Rates, ratios, linearity and memory verdicts of the measured runs."""
+    ref = _best(reference_runs)
+    ref["simulated_s_per_wall_s"] = ref["simulated_s"] / ref["wall_s"]
+    ref["simulated_s_per_cpu_s"] = ref["simulated_s"] / ref["cpu_s"] if ref["cpu_s"] > 0 else None
+    ref_rate, ref_cpu_rate = ref["simulated_s_per_wall_s"], ref["simulated_s_per_cpu_s"]
+    out_cases = []
+    for (k, w), runs in cases.items():
+        best = _best(runs)
+        used = min(w, n_cores)
+        rate = best["simulated_s"] / best["wall_s"]
+        cpu_rate = best["simulated_s"] / best["cpu_s"] if best["cpu_s"] > 0 else None
+        per_core = rate / used
+        ratio = per_core / ref_rate
+        peaks = [r["memory"] for r in runs]
+        total_peaks = [m["total_peak_sampled_bytes"] for m in peaks if m["total_peak_sampled_bytes"] is not None]
+        out_cases.append({
+            "episodes_per_split": k, "workers": w, "cores_counted": used, **_shard_layout(recipe.with_episodes(k)),
+            "best": best,
+            "simulated_s_per_wall_s": rate, "simulated_s_per_wall_s_per_core": per_core,
+            "simulated_s_per_cpu_s": cpu_rate, "episodes_per_s": best["episodes"] / best["wall_s"],
+            "cpu_cores_used": best["cpu_s"] / best["wall_s"],
+            "ratio_per_core_to_simulate_batch": ratio,
+            "ratio_cpu_time_to_simulate_batch": (cpu_rate / ref_cpu_rate) if cpu_rate and ref_cpu_rate else None,
+            "target_met": ratio >= TARGET_RATIO_PER_CORE,
+            "bytes_per_episode_s": best["manifest_bytes"] / best["episode_s"],
+            "bytes_per_episode_s_by_kind": {kind: v / best["episode_s"]
+                                            for kind, v in best["manifest_bytes_by_kind"].items()},
+            "bytes_per_simulated_s": best["manifest_bytes"] / best["simulated_s"],
+            "peak_rss_bytes": _peak_of(runs),
+            "total_peak_sampled_bytes": max(total_peaks) if total_peaks else None,
+            "runs": runs,
+        })
+    by = {(c["episodes_per_split"], c["workers"]): c for c in out_cases}
+    k1, k2 = cfg.sizes
+    n_full = sum(s.episodes for s in recipe.splits)
+    linearity, memory_growth = {}, {}
+    for w in cfg.workers:
+        a, b = by[k1, w], by[k2, w]
+        na, nb = a["best"]["episodes"], b["best"]["episodes"]
+        ta, tb = a["best"]["wall_s"], b["best"]["wall_s"]
+        per_a, per_b = ta / na, tb / nb
+        slope = (tb - ta) / (nb - na)
+        fixed = ta - slope * na
+        linearity[str(w)] = {
+            "episodes": [na, nb], "wall_s": [ta, tb], "wall_s_per_episode": [per_a, per_b],
+            "ratio": per_b / per_a,
+            "cpu_ratio": (b["best"]["cpu_s"] / nb) / (a["best"]["cpu_s"] / na),
+            "fit_fixed_s": fixed, "fit_s_per_episode": slope,
+            "full_recipe_episodes": n_full, "full_recipe_wall_s_predicted": fixed + slope * n_full,
+            "met": per_b / per_a <= TARGET_LINEARITY}
+        pa_, pb_ = a["peak_rss_bytes"], b["peak_rss_bytes"]
+        if pa_ is not None and pb_ is not None:
+            grow = (pb_ - pa_) / (nb - na)
+            memory_growth[str(w)] = {"peak_rss_bytes": [pa_, pb_], "bytes_per_episode": grow,
+                                     "full_recipe_peak_rss_bytes_extrapolated": pb_ + max(grow, 0.0) * (n_full - nb)}
+    measured_peaks = [c["peak_rss_bytes"] for c in out_cases if c["peak_rss_bytes"] is not None]
+    measured_peak = max(measured_peaks) if measured_peaks else None
+    extrapolated = [g["full_recipe_peak_rss_bytes_extrapolated"] for g in memory_growth.values()]
+    ru_self, ru_children = maxrss
+    targets = {
+        "ratio_per_core": {"threshold": TARGET_RATIO_PER_CORE, "episodes_per_split": k2,
+                           "per_workers": {str(w): {"value": by[k2, w]["ratio_per_core_to_simulate_batch"],
+                                                    "met": by[k2, w]["target_met"]} for w in cfg.workers}},
+        "linearity": {"threshold": TARGET_LINEARITY,
+                      "per_workers": {w: {"value": v["ratio"], "met": v["met"]} for w, v in linearity.items()}},
+        "peak_rss": {"threshold_bytes": TARGET_PEAK_RSS_BYTES, "value_bytes": measured_peak,
+                     "met": None if measured_peak is None else measured_peak <= TARGET_PEAK_RSS_BYTES,
+                     "full_recipe_extrapolated_bytes": max(extrapolated) if extrapolated else None,
+                     "full_recipe_extrapolated_met": (max(extrapolated) <= TARGET_PEAK_RSS_BYTES) if extrapolated
+                     else None,
+                     "ru_maxrss_self_bytes": ru_self, "ru_maxrss_children_bytes": ru_children,
+                     "ru_maxrss_larger_bytes": max(ru_self, ru_children)},
+    }
+    full_episode_s = n_full * recipe.duration_s
+    big = [c for c in out_cases if c["episodes_per_split"] == k2]
+    bytes_per_episode_s = min(c["bytes_per_episode_s"] for c in big)
+    disk = {"bytes_per_episode_s": bytes_per_episode_s,
+            "bytes_per_episode_s_by_kind": big[0]["bytes_per_episode_s_by_kind"],
+            "bytes_per_simulated_s": big[0]["bytes_per_simulated_s"],
+            "full_recipe_episode_s": full_episode_s,
+            "full_recipe_bytes_extrapolated": bytes_per_episode_s * full_episode_s,
+            "same_bytes_at_every_worker_count": len({c["best"]["manifest_bytes"] for c in big}) == 1}
+    return {"reference": ref, "cases": out_cases, "linearity": linearity, "memory_growth": memory_growth,
+            "disk": disk, "targets": targets}
+
+
+def machine_info() -> dict[str, Any]:
+    """Platform, CPU, library versions, load and the thread settings of this run."""
+    return _machine.machine_info({"ema_env": ema_env.__version__, "numpy": np.__version__,
+                                  "numba": numba.__version__, "pyarrow": pyarrow.__version__})
+
+
+def _sources_hash_now() -> str | None:
+    compute = getattr(numba_cache, "_sources_hash", None)
+    return compute() if compute is not None else None
+
+
+def run_all(cfg: Config, profile_out: Path, work_dir: Path | None = None) -> dict[str, Any]:
+    """Warm-up, the interleaved repetitions, the profile; the JSON-ready result."""
+    recipe = load_recipe(RECIPE_PATH)
+    n_cores = cores()
+    rate_hz = 1.0 / recipe.sample_period_s
+    meta: dict[str, Any] = {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "quick": cfg.quick, "repeats": cfg.repeats, "sizes_episodes_per_split": list(cfg.sizes),
+        "workers": list(cfg.workers), "cores": n_cores, **machine_info(),
+        "recipe": {"path": _rel(RECIPE_PATH), "name": recipe.name, "hash": recipe.hash,
+                   "duration_s": recipe.duration_s, "sample_period_s": recipe.sample_period_s,
+                   "shard_episodes": recipe.shard_episodes, "healthy_twins_stored": recipe.healthy_twins,
+                   "episodes": {s.name: s.episodes for s in recipe.splits}},
+        "work_dir": str(work_dir or tempfile.gettempdir()),
+        "sources_hash_start": numba_cache.SOURCES_HASH,
+        "timing": "time.perf_counter; cpu_s = user + system time of this process and its children "
+                  "(resource.getrusage RUSAGE_SELF + RUSAGE_CHILDREN), the workers being joined by generate; "
+                  "best (shortest wall time) of the repetitions, interleaved, after an untimed warm-up",
+        "definitions": {
+            "simulated_s": "episodes × duration + faulty episodes × duration (their healthy twins)",
+            "per_core": "simulated_s per wall second / min(workers, cores)",
+            "ratio_per_core_to_simulate_batch": "per_core / simulate_batch's simulated s per wall s (best of "
+                                                "its repetitions in this run)",
+            "linearity": "(wall s per episode at the larger size) / (wall s per episode at the smaller)",
+            "peak_rss_bytes": "the larger of this process's VmHWM (reset before each run) and a worker's VmHWM, "
+                              "over the repetitions",
+            "bytes_per_episode_s": "sum of the manifest's file sizes / (episodes × duration)"},
+    }
+    t0 = time.perf_counter()
+    stage = lambda name: print(f"[{time.perf_counter() - t0:6.1f} s] {name}", flush=True)  # noqa: E731
+    inputs = reference_inputs(recipe.shard_episodes, recipe.duration_s, rate_hz)
+    meta["reference"] = {"how": "ema_env.simulate_batch(level='full', ..., output_rate_hz=1/sample_period_s, "
+                                "on_blowup='flag'), inputs held on the output grid",
+                         "scenarios": recipe.shard_episodes, "duration_s": recipe.duration_s,
+                         "output_rate_hz": rate_hz, "variation": inputs["variation"]}
+    stage("warm-up (numba compilation or cache load)")
+    warm_up_reference(inputs)
+    for w in cfg.workers:
+        run_generation(recipe.with_episodes(1), w, work_dir)
+    cases: dict[tuple[int, int], list[dict[str, Any]]] = {(k, w): [] for w in cfg.workers for k in cfg.sizes}
+    reference_runs: list[dict[str, Any]] = []
+    for r in range(cfg.repeats):
+        for w in cfg.workers:
+            reference_runs.append(run_reference(inputs))
+            for k in (cfg.sizes if r % 2 == 0 else tuple(reversed(cfg.sizes))):
+                stage(f"round {r + 1}/{cfg.repeats}: {k} episodes per split, {w} worker{'s' if w > 1 else ''}")
+                cases[k, w].append(run_generation(recipe.with_episodes(k), w, work_dir))
+    _, ru_self, ru_children = _cpu_and_maxrss()
+    cases = {key: cases[key] for key in sorted(cases, key=lambda kw: (kw[1], kw[0]))}
+    result = {"meta": meta, **summarise(cfg, recipe, cases, reference_runs, n_cores, (ru_self, ru_children))}
+    stage("profile of one shard")
+    result["profile"] = profile_shard(recipe, cfg.profile_episodes or recipe.shard_episodes, cfg.repeats,
+                                      work_dir, profile_out)
+    stage("done")
+    meta["sources_hash_end"] = _sources_hash_now()
+    meta["sources_changed_during_run"] = meta["sources_hash_end"] not in (None, meta["sources_hash_start"])
+    try:
+        meta["load_average_end_1_5_15_min"] = list(os.getloadavg())
+    except OSError:
+        pass
+    meta["total_runtime_s"] = time.perf_counter() - t0
+    return result
+
+
+# ---------------------------------------------------------------------------------------------------------
+# report
+
+
+def _rel(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
+def _si(value: float | None, unit: str = "") -> str:
+    """A number with an SI prefix (k, M, G), 3 significant digits."""
+    if value is None:
+        return "—"
+    for factor, prefix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if abs(value) >= factor:
+            return f"{value / factor:.3g} {prefix}{unit}"
+    return f"{value:.3g} {unit}".rstrip()
+
+
+def _met(flag: bool | None) -> str:
+    return "n/a" if flag is None else ("yes" if flag else "**no**")
+
+
+def _workers(w: int) -> str:
+    return f"{w} worker{'s' if w != 1 else ''}"
+
+
+def render_table(result: dict[str, Any]) -> str:
+    """The Markdown tables of a result (as written to the JSON): rates, targets, then bytes on disk."""
+    meta, ref, cases, targets = (result[k] for k in ("meta", "reference", "cases", "targets"))
+    lines = ["| Run | Episodes (twins) | Simulated s | Wall | Simulated s/s | Per core | Episodes/s | "
+             "vs `simulate_batch` per core | Met | CPU used | Peak RSS |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    ref_rate = ref["simulated_s_per_wall_s"]
+    lines.append(f"| `simulate_batch`, {ref['scenarios']} scenarios × {meta['reference']['duration_s']:g} s, "
+                 f"{meta['reference']['output_rate_hz']:g} Hz (reference) | {ref['scenarios']} | "
+                 f"{ref['simulated_s']:.4g} | {ref['wall_s']:.3g} s | {ref_rate:.4g} | {ref_rate:.4g} | — | 1× | — | "
+                 f"{ref['cpu_s'] / ref['wall_s']:.2f} | — |")
+    for c in cases:
+        b = c["best"]
+        lines.append(f"| generate, {_workers(c['workers'])}, {c['episodes_per_split']} per split "
+                     f"({c['shards']} shard{'s' if c['shards'] != 1 else ''}) | {b['episodes']} "
+                     f"({b['faulty_episodes']}) | {b['simulated_s']:.4g} | {b['wall_s']:.3g} s | "
+                     f"{c['simulated_s_per_wall_s']:.4g} | {c['simulated_s_per_wall_s_per_core']:.4g} | "
+                     f"{c['episodes_per_s']:.3g} | {c['ratio_per_core_to_simulate_batch']:.2f}× | "
+                     f"{_met(c['target_met'])} | {c['cpu_cores_used']:.2f} | {_si(c['peak_rss_bytes'], 'B')} |")
+    lin, mem = result["linearity"], result["memory_growth"]
+    lines += ["", "| Target | Measured | Threshold | Met |", "|---|---|---|---|"]
+    k2 = targets["ratio_per_core"]["episodes_per_split"]
+    for w, t in targets["ratio_per_core"]["per_workers"].items():
+        lines.append(f"| generation per core / `simulate_batch`, {_workers(int(w))}, {k2} per split | "
+                     f"{t['value']:.2f}× | ≥ {targets['ratio_per_core']['threshold']:g}× | {_met(t['met'])} |")
+    for w, v in lin.items():
+        (na, nb), (pa_, pb_) = v["episodes"], v["wall_s_per_episode"]
+        lines.append(f"| wall time per episode at {nb} / at {na} episodes, {_workers(int(w))} | "
+                     f"{v['ratio']:.2f} ({pa_ * 1e3:.3g} → {pb_ * 1e3:.3g} ms; fit {v['fit_fixed_s']:.2g} s + "
+                     f"{v['fit_s_per_episode'] * 1e3:.3g} ms/episode) | ≤ {TARGET_LINEARITY:g} | {_met(v['met'])} |")
+    p = targets["peak_rss"]
+    grow = "; ".join(f"{_workers(int(w))}: {_si(g['peak_rss_bytes'][0], 'B')} → {_si(g['peak_rss_bytes'][1], 'B')}"
+                     for w, g in mem.items())
+    lines.append(f"| peak RSS, largest process ({grow}) | {_si(p['value_bytes'], 'B')} | "
+                 f"≤ {_si(p['threshold_bytes'], 'B')} | {_met(p['met'])} |")
+    if p.get("full_recipe_extrapolated_bytes") is not None:
+        n_full = next(iter(lin.values()))["full_recipe_episodes"]
+        lines.append(f"| peak RSS extrapolated to the full recipe ({n_full} episodes) from its growth | "
+                     f"{_si(p['full_recipe_extrapolated_bytes'], 'B')} | ≤ {_si(p['threshold_bytes'], 'B')} | "
+                     f"{_met(p['full_recipe_extrapolated_met'])} |")
+    d = result["disk"]
+    kinds = d["bytes_per_episode_s_by_kind"]
+    lines += ["", "| Bytes on disk per stored simulated second | " + " | ".join(kinds) + " | all |",
+              "|---|" + "---|" * (len(kinds) + 1),
+              f"| {k2} episodes per split | " + " | ".join(_si(v, "B") for v in kinds.values())
+              + f" | {_si(d['bytes_per_episode_s'], 'B')} |"]
+    prof = result.get("profile")
+    load = meta["load_average_1_5_15_min"]
+    load_s = f", load average {load[0]:.2f} at start" if load else ""
+    end = meta.get("load_average_end_1_5_15_min")
+    load_s += f" ({end[0]:.2f} at the end)" if end else ""
+    ver = meta["versions"]
+    rec = meta["recipe"]
+    foot = (f"{meta['cpu_model']}, {meta['logical_cpus']} logical CPUs ({meta['cores']} usable){load_s}; one "
+            f"thread per process; numba {ver['numba']}, numpy {ver['numpy']}, pyarrow {ver['pyarrow']}; recipe "
+            f"`{rec['name']}` shrunk to k episodes per split ({rec['duration_s']:g} s each, "
+            f"{rec['shard_episodes']} a shard), written to a fresh directory per run; best of {meta['repeats']} "
+            f"interleaved repetitions (wall clock) after a warm-up; {meta['date'][:10]}"
+            f"{' (quick run)' if meta['quick'] else ''}. Simulated s count the healthy twins of the faulty "
+            f"episodes (not stored); per core = simulated s/s ÷ min(workers, usable CPUs); CPU used = CPU "
+            f"time of the process and its workers ÷ wall time; peak RSS = the larger of this process's and a "
+            f"worker's own peak (`/proc` VmHWM). The full recipe would take "
+            f"{_si(d['full_recipe_bytes_extrapolated'], 'B')} on disk "
+            f"({d['full_recipe_episode_s']:g} stored simulated s).")
+    if prof:
+        share = prof["shares"]
+        named = {"simulation": share["plant_rk4"] + share["sensor_pass"] + share["step_python"],
+                 "RK4": share["plant_rk4"], "sensor pass": share["sensor_pass"],
+                 "engine set-up": share["engine_setup"], "tables": share["tables"], "Parquet": share["parquet"],
+                 "checksums": share["checksums"], "file writes": share["disk_writes"]}
+        foot += (f" One shard under cProfile ({prof['episodes']} episodes + {prof['faulty_episodes']} twins, "
+                 f"1 worker, {prof['total_s']:.3g} s; {prof['unprofiled_wall_s']:.3g} s unprofiled): "
+                 f"simulation {named['simulation']:.0%} (RK4 steps {named['RK4']:.0%}, sensor pass and sample "
+                 f"logs {named['sensor pass']:.0%}), engine set-up {named['engine set-up']:.0%}, tables "
+                 f"{named['tables']:.0%}, Parquet encoding {named['Parquet']:.0%}, checksums "
+                 f"{named['checksums']:.0%}, file writes {named['file writes']:.0%}, the rest "
+                 f"{share['other']:.0%}.")
+    if meta.get("sources_changed_during_run"):
+        foot += " The package's sources changed during the run: some timings may include numba compilation."
+    return "\n".join(lines) + "\n\n" + foot
+
+
+# ---------------------------------------------------------------------------------------------------------
+
+
+def _clean(value: Any) -> Any:
+    """JSON-ready: numpy scalars to Python, non-finite floats to None, tuple keys to strings."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, (np.floating, np.integer)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: run, write the JSON and the profile, print the tables."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="tiny sizes, for a smoke test")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON output (default {_rel(DEFAULT_OUT)})")
+    parser.add_argument("--profile-out", type=Path, default=None,
+                        help="cProfile report (default: beside --out, <stem>_profile.txt)")
+    parser.add_argument("--work-dir", type=Path, default=None,
+                        help="where the generated datasets go, one temporary directory per run, removed "
+                             "afterwards (default: the system's temporary directory)")
+    parser.add_argument("--table", type=Path, default=None, metavar="JSON",
+                        help="print the tables of an existing result and exit")
+    args = parser.parse_args(argv)
+    if args.table is not None:
+        print(render_table(json.loads(args.table.read_text())))
+        return 0
+    cfg = Config.smoke() if args.quick else Config.full()
+    profile_out = args.profile_out or args.out.with_name(f"{args.out.stem}_profile.txt")
+    if args.work_dir is not None:
+        args.work_dir.mkdir(parents=True, exist_ok=True)
+    result = _clean(run_all(cfg, profile_out, args.work_dir))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print()
+    print(render_table(result))
+    print(f"\nwrote {args.out} and {profile_out} in {result['meta']['total_runtime_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
