@@ -22,7 +22,7 @@ from numba import types
 from numba.core import cgutils, config
 from numba.extending import intrinsic
 
-from ema_env.jit import internal
+from ema_env.jit import inlined
 
 __all__ = ["Arena", "HEADER_FIELDS", "view_as", "view_1d", "view_2d", "view_3d", "view_4d"]
 
@@ -100,31 +100,31 @@ else:
                        "an owner (compiled code only).")
 
 
-@internal
+@inlined
 def _field(buffer, slot, k):
     return view_as(buffer, 0, ((slot + 1) * HEADER_FIELDS,), np.int64)[slot * HEADER_FIELDS + k]
 
 
-@internal
+@inlined
 def view_1d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 1-D ``dtype`` array (compiled code; ``dtype`` a numpy scalar type)."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1),), dtype)
 
 
-@internal
+@inlined
 def view_2d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 2-D ``dtype`` array."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1), _field(buffer, slot, 2)), dtype)
 
 
-@internal
+@inlined
 def view_3d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 3-D ``dtype`` array."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1), _field(buffer, slot, 2),
                                                       _field(buffer, slot, 3)), dtype)
 
 
-@internal
+@inlined
 def view_4d(buffer, slot, dtype):
     """Slot ``slot`` of ``buffer`` as a 4-D ``dtype`` array."""
     return view_as(buffer, _field(buffer, slot, 0), (_field(buffer, slot, 1), _field(buffer, slot, 2),

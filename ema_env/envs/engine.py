@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ema_env.faults import FAULT_CLASSES, JAM_KINDS, SEVERITY_UNITS
-from ema_env.jit import compiled, internal
+from ema_env.jit import compiled, inlined
 from ema_env.kernel import CHANNELS, N_CHANNELS, advance_advanced, advance_basic, advance_full, advance_functional
 from ema_env.sensors import MEASURED_CHANNELS
 from ema_env.simulator import BatchPlant
@@ -54,7 +54,7 @@ FTC_INFO_KEYS = ("cost_tracking", "cost_energy", "cost_saturation")
 TASKS = {FD: task_fd, FTC: task_ftc}
 
 
-@internal
+@inlined
 def _plant_arguments(a):
     """The arguments of a kernel entry (`ema_env.kernel.ADVANCE`) over the arena's plant arrays; with the
     task's torque action held over the step as the extra torque."""

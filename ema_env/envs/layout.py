@@ -14,7 +14,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from ema_env.jit import internal
+from ema_env.jit import inlined
 from ema_env.kernel import N_CHANNELS
 from ema_env.sensors import MEASURED_CHANNELS
 
@@ -113,7 +113,7 @@ Arrays = namedtuple("Arrays", [s.name for s in SLOTS])
 PLANT = packed("PlantLayout", [("dt_s", 1), ("substeps", 1)])
 
 
-@internal
+@inlined
 def arrays(arena):
     """The arrays of an engine's arena (`Arrays`), as views without an owner (valid during the call)."""
     s = SLOT

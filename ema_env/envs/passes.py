@@ -13,7 +13,7 @@ batch it runs in, so the vector env reproduces `SyncVectorEnv` bit for bit.
 
 import numpy as np
 
-from ema_env.jit import compiled, internal
+from ema_env.jit import compiled, inlined
 from ema_env.physics.fault_laws import fault_progress
 from ema_env.sensors import measured_sample
 
@@ -43,7 +43,7 @@ def profile(i, which, k, dt, tabs, ep, cnt):
     return value
 
 
-@internal
+@inlined
 def fill_inputs(i, k1, d, inp, tabs, ep, cnt, res, cfg):
     """Command and air load of sub-env ``i`` for its next step (samples k1 … k1 + d); the values of
     sample k1 were evaluated by the previous call. The aerodynamic spring acts on the position at k1."""
@@ -57,7 +57,7 @@ def fill_inputs(i, k1, d, inp, tabs, ep, cnt, res, cfg):
         inp[1, j, i] = stiffness * x_now + profile(i, 1, k1 + j, dt, tabs, ep, cnt)
 
 
-@internal
+@inlined
 def labels(i, k1, ep, res, cfg):
     """Time, fault-active flag, target class and severity of sub-env ``i`` at its sample ``k1``: a sample
     is faulty from the onset on."""
@@ -72,7 +72,7 @@ def labels(i, k1, ep, res, cfg):
     res[i, RES.fault_severity_si] = ep[i, EP.severity_si] * progress
 
 
-@internal
+@inlined
 def measure_into(i, values, sample, ep, cnt, cfg, m):
     """Measured samples of sub-env ``i`` from its true channel ``values`` into ``m`` (`ema_env.sensors`).
     Normal pair p of a sample feeds the measured channels ``noise_pairs[2p]`` and ``[2p + 1]``; a pair whose
@@ -95,7 +95,7 @@ def measure_into(i, values, sample, ep, cnt, cfg, m):
         m[c] = measured_sample(true_value, ep[i, EP.noise_std + c], ep[i, EP.resolution + c], m[c])
 
 
-@internal
+@inlined
 def _obs_value(code, m, nm):
     """Observation channel ``code``: a measured channel, or one of `ema_env.sensors.DERIVED_CHANNELS`."""
     if code < nm:
@@ -105,7 +105,7 @@ def _obs_value(code, m, nm):
     return m[2] - m[1]              # transmission deflection: motor-side − rod position
 
 
-@internal
+@inlined
 def _normalised(cfg, c, m):
     """Observation channel ``c`` of the measured sample ``m``, normalised and clipped."""
     codes, offsets, scales = obs_codes_at(cfg)
@@ -114,12 +114,12 @@ def _normalised(cfg, c, m):
     return min(max(z, -clip), clip)
 
 
-@internal
+@inlined
 def _ring_slot(k, stride, W):
     return k % stride, (k // stride) % W
 
 
-@internal
+@inlined
 def write_window(i, k, ring, obs, cfg):
     """The observation of sub-env ``i`` at its sample ``k``: one contiguous slice of a sub-ring."""
     no = int(cfg[CFG.n_obs])
@@ -130,7 +130,7 @@ def write_window(i, k, ring, obs, cfg):
             obs[i, a * no + c] = ring[i, r, q + 1 + a, c]
 
 
-@internal
+@inlined
 def log_sample(i, k, measured, values, log_measured, log_true):
     """Keep sample ``k`` of sub-env ``i``, measured and true, when the engine logs its episodes."""
     if log_measured.shape[1] > 0:
@@ -140,7 +140,7 @@ def log_sample(i, k, measured, values, log_measured, log_true):
             log_true[i, k, ch] = values[ch]
 
 
-@internal
+@inlined
 def sample_pass(i, a, blown):
     """Measure sub-env ``i``'s samples k0 + 1 … k0 + d of this step into its ring buffer (held at the last
     one if its plant blew up) and keep its last true channels."""
@@ -176,7 +176,7 @@ def sample_pass(i, a, blown):
             a.res[i, RES.channels + ch] = a.out[i, ch, d]
 
 
-@internal
+@inlined
 def finish(i, a, reward, terminated, blown):
     """Close sub-env ``i``'s step: window, labels, reward and flags, then the next step's inputs."""
     cfg = a.cfg

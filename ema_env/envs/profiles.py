@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ema_env.jit import compiled, internal
+from ema_env.jit import compiled, inlined
 from ema_env.missions import Composite
 
 __all__ = ["compile_profile", "profile_value", "standard_normal_pair", "N_COLUMNS", "RESYNC_SAMPLES"]
@@ -103,12 +103,12 @@ def compile_profile(profile: Composite, dt_s: float = 1.0e-3) -> tuple[np.ndarra
             limit, fade_end_s)
 
 
-@internal
+@inlined
 def _clip01(x):
     return min(max(x, 0.0), 1.0)
 
 
-@internal
+@inlined
 def _sinusoid(tab, j, t, k):
     """sin(w·t + φ) of term j at sample k: a rotation of the previous sample's value when consecutive."""
     if tab[j, T_LAST] == k - 1 and k % RESYNC_SAMPLES != 0:
@@ -124,7 +124,7 @@ def _sinusoid(tab, j, t, k):
     return s
 
 
-@internal
+@inlined
 def _periodic(tab, j, t, k, fading):
     """Term j at sample k; ``fading`` (a constant): whether a faded sine may still be fading in."""
     kind = int(tab[j, T_KIND])
@@ -142,7 +142,7 @@ def _periodic(tab, j, t, k, fading):
     return value
 
 
-@internal
+@inlined
 def _local(tab, j, t):
     kind = int(tab[j, T_KIND])
     if kind == K_STEP:
@@ -205,7 +205,7 @@ _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 _ONE, _TWO = np.uint64(1), np.uint64(2)
 
 
-@internal
+@inlined
 def _splitmix(key, position):
     z = key + _GAMMA * (position + _ONE)
     z = (z ^ (z >> _S30)) * _M1

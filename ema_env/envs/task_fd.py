@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ema_env.jit import compiled, internal
+from ema_env.jit import compiled, inlined
 
 from .layout import CFG, CNT, EP, arrays, packed
 from .passes import finish, sample_pass
@@ -34,7 +34,7 @@ def pack(config) -> np.ndarray:
     return task
 
 
-@internal
+@inlined
 def diagnosis_reward(a, i):
     """Minus the mean cost of sub-env ``i``'s diagnosis over samples k0 … k0 + d − 1 of this step."""
     d = int(a.cfg[CFG.step_samples])

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ema_env.jit import compiled, internal
+from ema_env.jit import compiled, inlined
 
 from .layout import CFG, CNT, RES, arrays, packed
 from .passes import finish, sample_pass
@@ -42,7 +42,7 @@ def pack(config) -> np.ndarray:
     return task
 
 
-@internal
+@inlined
 def tracking_reward(a, i):
     """Reward and termination of sub-env ``i`` from its true channels at the step's last sample; the three
     cost terms go to its results."""
