@@ -10,42 +10,48 @@ the twins are counted. The reference is ``ema_env.simulate_batch(level="full", .
 output rate (1 kHz) on a batch of ``recipe.shard_episodes`` scenarios of the recipe's duration, with the
 drawn step commands, load steps, wear and cooling-loss faults of ``benchmarks/kernel_speed.py``.
 
-Each measurement is the best (shortest wall time) of a few repetitions after an untimed warm-up (numba
-compilation, or the load of the compiled code from the cache; each worker count warmed up once). The
-repetitions are interleaved: in each round, for each worker count, the reference, then both sizes (in
-alternating order from round to round), so that a change in the machine's load hits every case alike.
-For each run the script records:
+Every run is made in a fresh process (this script, run again with a hidden option), as one ``ema-env
+generate`` would be, so that its memory figures start from the same state: there, after an untimed
+warm-up (numba compilation, or the load of the compiled code from the cache: the reference's kernel and
+a generation of one episode per split at the same worker count), the reference is timed, then the
+generation. Each figure is the best (shortest wall time) of a few repetitions, made in rounds: in each
+round every case once (both sizes in alternating order from round to round), so that a change in the
+machine's load hits every case alike. The ratio uses the best reference of the whole run (that of the
+case's own processes is recorded too). For each run the script records:
 
-- the wall time (`time.perf_counter`) and the CPU time of this process and its children (user + system,
-  `resource.getrusage` ``RUSAGE_SELF`` + ``RUSAGE_CHILDREN``: the workers are joined, so counted, when
-  `generate` returns);
+- the wall time (`time.perf_counter`) and the CPU time of the measuring process and its children (user
+  + system, `resource.getrusage` ``RUSAGE_SELF`` + ``RUSAGE_CHILDREN``: the workers are joined, so
+  counted, when `generate` returns);
 - the bytes on disk: the sum of the manifest's file sizes, split by kind (episodes, samples, true,
   twins), per stored simulated second (the episodes' duration; the twins are not stored by this
   recipe), and every file of the directory (shard records and manifest included);
-- memory, from ``/proc`` (Linux): this process's peak resident set (its ``VmHWM``, reset before the run
-  through ``/proc/self/clear_refs``), the largest peak of a worker, and the largest sum of the resident
-  sets of this process and its workers, sampled every `MEMORY_SAMPLE_S`. ``ru_maxrss`` of
-  ``RUSAGE_SELF`` and ``RUSAGE_CHILDREN`` is recorded too, for the whole run of the script: Linux
-  starts a spawned worker's count from the memory of the process it was forked from, so the children's
-  figure is at least this process's own peak and says nothing of the workers.
+- memory, from ``/proc`` (Linux): the measuring (generating) process's peak resident set (its
+  ``VmHWM``, reset before the run through ``/proc/self/clear_refs``), the largest peak of a worker, and
+  the largest sum of the resident sets of the process and its workers, sampled every
+  `MEMORY_SAMPLE_S`. ``ru_maxrss`` of
+  ``RUSAGE_SELF`` (since that reset, which clears it too) and ``RUSAGE_CHILDREN`` (every worker reaped
+  so far) is recorded at the end of the run as well; Linux starts a spawned worker's count from the
+  memory of the process it was forked from, so the children's figure is at least this process's size
+  when it started its workers, whatever the workers used.
 
 Rates: simulated seconds per wall second (twins included), the same per core (divided by min(workers,
 cores), cores being the CPUs this process may run on), and episodes per second. Targets: generation per
 core ≥ `TARGET_RATIO_PER_CORE` × the reference's simulated seconds per wall second (at 1 and at 2
 workers, at the larger size); cost linear in the number of episodes (wall time per episode at 2k over
-that at k ≤ `TARGET_LINEARITY`); the largest peak resident set ≤ `TARGET_PEAK_RSS_BYTES`, whatever the
-size (its growth from k to 2k is extrapolated to the full recipe).
+that at k ≤ `TARGET_LINEARITY`); peak resident set ≤ `TARGET_PEAK_RSS_BYTES` whatever the size: that of
+the largest process and that of all of them together, measured, and for the full recipe a bound: the
+generating process's peak extrapolated from its growth between k and 2k, plus the workers' peaks.
 
 One shard (``recipe.shard_episodes`` episodes of the train split, 1 worker) is also profiled with
-cProfile and its time split into the plant's RK4 steps, the sensor pass, engine set-up, table building,
-Parquet encoding, checksums, file writes and the rest (`PROFILE_PARTS`); the top entries by cumulative
-time are written next to the JSON (``dataset_speed_profile.txt``).
+cProfile (a few runs under one profile) and its time split into the plant's RK4 steps, the sensor pass,
+engine set-up, table building, Parquet encoding, checksums, file writes and the rest (`PROFILE_PARTS`);
+the top entries by cumulative time are written next to the JSON (``dataset_speed_profile.txt``).
 
 Writes ``benchmarks/results/dataset_speed.json`` and prints Markdown tables (`render_table`). Run from
 the repository root:
 
-    python benchmarks/dataset_speed.py            # about 2-3 minutes once compiled
-    python benchmarks/dataset_speed.py --quick    # smoke test (1 and 2 episodes per split), ~30 s
+    python benchmarks/dataset_speed.py            # about 1.5 minutes once compiled
+    python benchmarks/dataset_speed.py --quick    # smoke test (1 and 2 episodes per split), 10-15 s
     python benchmarks/dataset_speed.py --table benchmarks/results/dataset_speed.json   # the tables again
 """
 
@@ -63,6 +69,7 @@ import pstats
 import re
 import resource
 import shutil
+import subprocess
 import sys
 import tempfile
 import threading
@@ -90,12 +97,16 @@ DEFAULT_OUT = ROOT / "benchmarks" / "results" / "dataset_speed.json"
 RECIPE_PATH = ROOT / "datasets" / "ema-fdi-v0.toml"
 
 #: Targets: generation per core over `simulate_batch` (simulated seconds per wall second); wall time per
-#: episode at 2k episodes per split over that at k; the largest peak resident set [bytes].
+#: episode at 2k episodes per split over that at k; peak resident set [bytes].
 TARGET_RATIO_PER_CORE = 0.6
 TARGET_LINEARITY = 1.1
 TARGET_PEAK_RSS_BYTES = 2.0e9
 #: Interval of the memory sampler [s].
 MEMORY_SAMPLE_S = 0.05
+#: Longest a measuring process may run [s].
+CHILD_TIMEOUT_S = 1800.0
+#: How often a run is made again when the package's sources changed while it ran.
+SOURCE_CHANGE_RETRIES = 2
 #: Entries of the profile report, by cumulative time.
 PROFILE_TOP = 30
 #: ``ru_maxrss`` unit: kilobytes on Linux, bytes on macOS.
@@ -177,8 +188,8 @@ class TreeMemory:
     On entry this process's ``VmHWM`` is reset (``/proc/self/clear_refs``, value 5) and a thread starts
     sampling, every `MEMORY_SAMPLE_S`, the ``VmRSS`` and ``VmHWM`` of this process and of each descendant.
     `result` gives this process's peak (``VmHWM`` at the end; since the reset when it worked), the largest
-    ``VmHWM`` seen of a descendant, and the largest sampled sum of the resident sets; None where ``/proc``
-    is not readable.
+    ``VmHWM`` seen of a descendant (the workers, and multiprocessing's resource tracker), and the largest
+    sampled sum of the resident sets; None where ``/proc`` is not readable.
     """
 
     def __init__(self, interval_s: float = MEMORY_SAMPLE_S) -> None:
@@ -226,7 +237,7 @@ class TreeMemory:
         kb = lambda v: None if v is None else int(v) * 1024  # noqa: E731
         return {"self_peak_bytes": kb(own), "self_peak_since_reset": self.reset,
                 "worker_peak_bytes": kb(max(self.peaks.values())) if self.peaks else None,
-                "workers_seen": len(self.peaks),
+                "descendants_seen": len(self.peaks),
                 "total_peak_sampled_bytes": kb(max(self.total_kb, own or 0)) if own is not None else None,
                 "samples": self.samples}
 
@@ -257,6 +268,7 @@ def run_generation(recipe: Recipe, workers: int, work_dir: Path | None) -> dict[
         out = tmp / "dataset"
         with TreeMemory() as memory:
             manifest, timing = timed(lambda: generate(recipe, out, workers=workers, progress=False))
+        _, ru_self, ru_children = _cpu_and_maxrss()
         by_kind = dict.fromkeys((*DATA_KINDS, "other"), 0)
         for f in manifest["files"]:
             kind = f["path"].split("/", 1)[0]
@@ -271,7 +283,8 @@ def run_generation(recipe: Recipe, workers: int, work_dir: Path | None) -> dict[
     return {**timing, "episodes": episodes, "faulty_episodes": faulty, "episode_s": episodes * duration,
             "twin_s": faulty * duration, "simulated_s": (episodes + faulty) * duration,
             "manifest_bytes": sum(by_kind.values()), "manifest_bytes_by_kind": by_kind,
-            "directory_bytes": directory_bytes, "memory": memory.result(),
+            "directory_bytes": directory_bytes,
+            "memory": {**memory.result(), "ru_maxrss_self_bytes": ru_self, "ru_maxrss_children_bytes": ru_children},
             "generation_time_s_in_manifest": manifest["generation_time_s"]}
 
 
@@ -409,27 +422,33 @@ def one_shard_recipe(recipe: Recipe, episodes: int) -> Recipe:
 
 
 def profile_shard(recipe: Recipe, episodes: int, repeats: int, work_dir: Path | None, report: Path) -> dict[str, Any]:
-    """One shard at 1 worker: best of ``repeats`` unprofiled runs, then one under cProfile, split into
-    `PROFILE_PARTS`; the top `PROFILE_TOP` entries by cumulative time written to ``report``."""
+    """One shard at 1 worker: after an untimed run (warm-up), best of ``repeats`` unprofiled runs, then
+    ``repeats`` runs under one cProfile profile (each into a fresh directory), split into `PROFILE_PARTS`
+    per run (the sum over the runs divided by their number); the top `PROFILE_TOP` entries by cumulative
+    time (summed over the runs) written to ``report``."""
     shard = one_shard_recipe(recipe, episodes)
+    run_generation(shard, 1, work_dir)
     plain = [run_generation(shard, 1, work_dir) for _ in range(repeats)]
     best = min(plain, key=lambda r: r["wall_s"])
-    tmp = Path(tempfile.mkdtemp(prefix="dataset_speed-profile-", dir=work_dir))
     profiler = cProfile.Profile()
-    try:
-        profiler.enable()
-        generate(shard, tmp / "dataset", workers=1, progress=False)
-        profiler.disable()
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    for _ in range(repeats):
+        tmp = Path(tempfile.mkdtemp(prefix="dataset_speed-profile-", dir=work_dir))
+        try:
+            profiler.enable()
+            generate(shard, tmp / "dataset", workers=1, progress=False)
+            profiler.disable()
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
     stats = pstats.Stats(profiler)
-    parts = breakdown(stats.stats)  # type: ignore[attr-defined]
+    summed = breakdown(stats.stats)  # type: ignore[attr-defined]
+    parts = {"total_s": summed["total_s"] / repeats, "parts_s": {k: v / repeats for k, v in summed["parts_s"].items()},
+             "other_s": summed["other_s"] / repeats, "shares": summed["shares"], "profiled_runs": repeats}
     buf = io.StringIO()
     pstats.Stats(profiler, stream=buf).sort_stats("cumulative").print_stats(PROFILE_TOP)
     report.parent.mkdir(parents=True, exist_ok=True)
     report.write_text(f"cProfile of one shard ({best['episodes']} episodes of split {SPLITS[0]}, "
-                      f"{best['faulty_episodes']} twins), generate(..., workers=1); top {PROFILE_TOP} by cumulative "
-                      f"time\n\n" + _shorten_paths(buf.getvalue()))
+                      f"{best['faulty_episodes']} twins), generate(..., workers=1), {repeats} runs (times summed "
+                      f"over them); top {PROFILE_TOP} by cumulative time\n\n" + _shorten_paths(buf.getvalue()))
     return {"episodes": best["episodes"], "faulty_episodes": best["faulty_episodes"],
             "simulated_s": best["simulated_s"], "unprofiled_wall_s": best["wall_s"],
             "unprofiled_cpu_s": best["cpu_s"], "unprofiled_all_wall_s": [r["wall_s"] for r in plain],
@@ -449,6 +468,11 @@ def _best(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return best
 
 
+def _largest(values: Sequence[int | None]) -> int | None:
+    known = [v for v in values if v is not None]
+    return max(known) if known else None
+
+
 def _peak_of(runs: list[dict[str, Any]]) -> int | None:
     """The larger of this process's and a worker's peak resident set over a case's repetitions [bytes]."""
     values = [v for r in runs for v in (r["memory"]["self_peak_bytes"], r["memory"]["worker_peak_bytes"])
@@ -456,40 +480,65 @@ def _peak_of(runs: list[dict[str, Any]]) -> int | None:
     return max(values) if values else None
 
 
-def summarise(cfg: Config, recipe: Recipe, cases: dict[tuple[int, int], list[dict[str, Any]]],
-              reference_runs: list[dict[str, Any]], n_cores: int, maxrss: tuple[int, int]) -> dict[str, Any]:
-    """Rates, ratios, linearity and memory verdicts of the measured runs."""
-    ref = _best(reference_runs)
+def _extrapolate(values: tuple[float, float], episodes: tuple[int, int], n_full: int) -> dict[str, float]:
+    """Growth per episode between two sizes, and the value at ``n_full`` episodes (no decrease assumed)."""
+    grow = (values[1] - values[0]) / (episodes[1] - episodes[0])
+    return {"bytes_per_episode": grow, "full_recipe_bytes": values[1] + max(grow, 0.0) * (n_full - episodes[1])}
+
+
+def _case(recipe: Recipe, k: int, w: int, runs: list[dict[str, Any]], ref: dict[str, Any], own_ref: dict[str, Any],
+          n_cores: int) -> dict[str, Any]:
+    """Rates, ratio to the reference ``ref`` (the best of the whole run; ``own_ref``: the best of the
+    case's own processes), bytes and memory of one case."""
+    best = _best(runs)
+    used = min(w, n_cores)
+    rate = best["simulated_s"] / best["wall_s"]
+    cpu_rate = best["simulated_s"] / best["cpu_s"] if best["cpu_s"] > 0 else None
+    per_core = rate / used
+    ratio = per_core / ref["simulated_s_per_wall_s"]
+    ref_cpu_rate = ref["simulated_s_per_cpu_s"]
+    memory = [r["memory"] for r in runs]
+    totals = [m["total_peak_sampled_bytes"] for m in memory]
+    return {
+        "episodes_per_split": k, "workers": w, "cores_counted": used, **_shard_layout(recipe.with_episodes(k)),
+        "best": best,
+        "simulated_s_per_wall_s": rate, "simulated_s_per_wall_s_per_core": per_core,
+        "simulated_s_per_cpu_s": cpu_rate, "episodes_per_s": best["episodes"] / best["wall_s"],
+        "cpu_cores_used": best["cpu_s"] / best["wall_s"],
+        "ratio_per_core_to_simulate_batch": ratio,
+        "ratio_per_core_to_simulate_batch_same_processes": per_core / own_ref["simulated_s_per_wall_s"],
+        "reference_same_processes": {k_: own_ref[k_] for k_ in ("wall_s", "cpu_s", "simulated_s_per_wall_s",
+                                                                "all_wall_s")},
+        "ratio_cpu_time_to_simulate_batch": (cpu_rate / ref_cpu_rate) if cpu_rate and ref_cpu_rate else None,
+        "target_met": ratio >= TARGET_RATIO_PER_CORE,
+        "bytes_per_episode_s": best["manifest_bytes"] / best["episode_s"],
+        "bytes_per_episode_s_by_kind": {kind: v / best["episode_s"]
+                                        for kind, v in best["manifest_bytes_by_kind"].items()},
+        "bytes_per_simulated_s": best["manifest_bytes"] / best["simulated_s"],
+        "peak_rss_bytes": _peak_of(runs),
+        "main_peak_bytes": _largest([m["self_peak_bytes"] for m in memory]),
+        "worker_peak_bytes": _largest([m["worker_peak_bytes"] for m in memory]),
+        "total_peak_sampled_bytes": _largest(totals),
+        "ru_maxrss_larger_bytes": max(max(m["ru_maxrss_self_bytes"], m["ru_maxrss_children_bytes"])
+                                      for m in memory),
+        "runs": runs,
+    }
+
+
+def _reference(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    ref = _best(runs)
     ref["simulated_s_per_wall_s"] = ref["simulated_s"] / ref["wall_s"]
     ref["simulated_s_per_cpu_s"] = ref["simulated_s"] / ref["cpu_s"] if ref["cpu_s"] > 0 else None
-    ref_rate, ref_cpu_rate = ref["simulated_s_per_wall_s"], ref["simulated_s_per_cpu_s"]
-    out_cases = []
-    for (k, w), runs in cases.items():
-        best = _best(runs)
-        used = min(w, n_cores)
-        rate = best["simulated_s"] / best["wall_s"]
-        cpu_rate = best["simulated_s"] / best["cpu_s"] if best["cpu_s"] > 0 else None
-        per_core = rate / used
-        ratio = per_core / ref_rate
-        peaks = [r["memory"] for r in runs]
-        total_peaks = [m["total_peak_sampled_bytes"] for m in peaks if m["total_peak_sampled_bytes"] is not None]
-        out_cases.append({
-            "episodes_per_split": k, "workers": w, "cores_counted": used, **_shard_layout(recipe.with_episodes(k)),
-            "best": best,
-            "simulated_s_per_wall_s": rate, "simulated_s_per_wall_s_per_core": per_core,
-            "simulated_s_per_cpu_s": cpu_rate, "episodes_per_s": best["episodes"] / best["wall_s"],
-            "cpu_cores_used": best["cpu_s"] / best["wall_s"],
-            "ratio_per_core_to_simulate_batch": ratio,
-            "ratio_cpu_time_to_simulate_batch": (cpu_rate / ref_cpu_rate) if cpu_rate and ref_cpu_rate else None,
-            "target_met": ratio >= TARGET_RATIO_PER_CORE,
-            "bytes_per_episode_s": best["manifest_bytes"] / best["episode_s"],
-            "bytes_per_episode_s_by_kind": {kind: v / best["episode_s"]
-                                            for kind, v in best["manifest_bytes_by_kind"].items()},
-            "bytes_per_simulated_s": best["manifest_bytes"] / best["simulated_s"],
-            "peak_rss_bytes": _peak_of(runs),
-            "total_peak_sampled_bytes": max(total_peaks) if total_peaks else None,
-            "runs": runs,
-        })
+    return ref
+
+
+def summarise(cfg: Config, recipe: Recipe, measured: dict[tuple[int, int], list[dict[str, Any]]], n_cores: int
+              ) -> dict[str, Any]:
+    """Rates, ratios, linearity and memory verdicts of the runs (`measure_run` results by (k, workers))."""
+    reference = _reference([m["reference"] for runs in measured.values() for m in runs])
+    out_cases = [_case(recipe, k, w, [m["generation"] for m in runs], reference,
+                       _reference([m["reference"] for m in runs]), n_cores)
+                 for (k, w), runs in sorted(measured.items(), key=lambda item: (item[0][1], item[0][0]))]
     by = {(c["episodes_per_split"], c["workers"]): c for c in out_cases}
     k1, k2 = cfg.sizes
     n_full = sum(s.episodes for s in recipe.splits)
@@ -499,37 +548,53 @@ def summarise(cfg: Config, recipe: Recipe, cases: dict[tuple[int, int], list[dic
         na, nb = a["best"]["episodes"], b["best"]["episodes"]
         ta, tb = a["best"]["wall_s"], b["best"]["wall_s"]
         per_a, per_b = ta / na, tb / nb
+        median_a = float(np.median(a["best"]["all_wall_s"])) / na
+        median_b = float(np.median(b["best"]["all_wall_s"])) / nb
         slope = (tb - ta) / (nb - na)
         fixed = ta - slope * na
         linearity[str(w)] = {
             "episodes": [na, nb], "wall_s": [ta, tb], "wall_s_per_episode": [per_a, per_b],
-            "ratio": per_b / per_a,
+            "ratio": per_b / per_a, "ratio_of_medians": median_b / median_a,
             "cpu_ratio": (b["best"]["cpu_s"] / nb) / (a["best"]["cpu_s"] / na),
             "fit_fixed_s": fixed, "fit_s_per_episode": slope,
             "full_recipe_episodes": n_full, "full_recipe_wall_s_predicted": fixed + slope * n_full,
             "met": per_b / per_a <= TARGET_LINEARITY}
-        pa_, pb_ = a["peak_rss_bytes"], b["peak_rss_bytes"]
-        if pa_ is not None and pb_ is not None:
-            grow = (pb_ - pa_) / (nb - na)
-            memory_growth[str(w)] = {"peak_rss_bytes": [pa_, pb_], "bytes_per_episode": grow,
-                                     "full_recipe_peak_rss_bytes_extrapolated": pb_ + max(grow, 0.0) * (n_full - nb)}
-    measured_peaks = [c["peak_rss_bytes"] for c in out_cases if c["peak_rss_bytes"] is not None]
-    measured_peak = max(measured_peaks) if measured_peaks else None
-    extrapolated = [g["full_recipe_peak_rss_bytes_extrapolated"] for g in memory_growth.values()]
-    ru_self, ru_children = maxrss
+        growth: dict[str, Any] = {}
+        for key in ("peak_rss_bytes", "main_peak_bytes", "total_peak_sampled_bytes"):
+            if a[key] is not None and b[key] is not None:
+                growth[key] = {"values": [a[key], b[key]], **_extrapolate((a[key], b[key]), (na, nb), n_full)}
+        if "main_peak_bytes" in growth:
+            workers_peak = (b["worker_peak_bytes"] or 0) * w if w > 1 else 0
+            growth["all_processes_full_recipe_bound_bytes"] = (growth["main_peak_bytes"]["full_recipe_bytes"]
+                                                               + workers_peak)
+        memory_growth[str(w)] = growth
+
+    def largest(key: str) -> int | None:
+        values = [c[key] for c in out_cases if c[key] is not None]
+        return max(values) if values else None
+
+    def extrapolated(key: str) -> float | None:
+        values = [g[key]["full_recipe_bytes"] if isinstance(g[key], dict) else g[key]
+                  for g in memory_growth.values() if key in g]
+        return max(values) if values else None
+
+    limit = TARGET_PEAK_RSS_BYTES
+    within = lambda v: None if v is None else bool(v <= limit)  # noqa: E731
+    bound = extrapolated("all_processes_full_recipe_bound_bytes")
     targets = {
         "ratio_per_core": {"threshold": TARGET_RATIO_PER_CORE, "episodes_per_split": k2,
                            "per_workers": {str(w): {"value": by[k2, w]["ratio_per_core_to_simulate_batch"],
                                                     "met": by[k2, w]["target_met"]} for w in cfg.workers}},
         "linearity": {"threshold": TARGET_LINEARITY,
                       "per_workers": {w: {"value": v["ratio"], "met": v["met"]} for w, v in linearity.items()}},
-        "peak_rss": {"threshold_bytes": TARGET_PEAK_RSS_BYTES, "value_bytes": measured_peak,
-                     "met": None if measured_peak is None else measured_peak <= TARGET_PEAK_RSS_BYTES,
-                     "full_recipe_extrapolated_bytes": max(extrapolated) if extrapolated else None,
-                     "full_recipe_extrapolated_met": (max(extrapolated) <= TARGET_PEAK_RSS_BYTES) if extrapolated
-                     else None,
-                     "ru_maxrss_self_bytes": ru_self, "ru_maxrss_children_bytes": ru_children,
-                     "ru_maxrss_larger_bytes": max(ru_self, ru_children)},
+        "peak_rss": {"threshold_bytes": limit, "full_recipe_episodes": n_full,
+                     "value_bytes": largest("peak_rss_bytes"), "met": within(largest("peak_rss_bytes")),
+                     "all_processes_bytes": largest("total_peak_sampled_bytes"),
+                     "all_processes_met": within(largest("total_peak_sampled_bytes")),
+                     "main_process_full_recipe_extrapolated_bytes": extrapolated("main_peak_bytes"),
+                     "all_processes_full_recipe_bound_bytes": bound,
+                     "all_processes_full_recipe_bound_met": within(bound),
+                     "ru_maxrss_larger_bytes": largest("ru_maxrss_larger_bytes")},
     }
     full_episode_s = n_full * recipe.duration_s
     big = [c for c in out_cases if c["episodes_per_split"] == k2]
@@ -540,7 +605,7 @@ def summarise(cfg: Config, recipe: Recipe, cases: dict[tuple[int, int], list[dic
             "full_recipe_episode_s": full_episode_s,
             "full_recipe_bytes_extrapolated": bytes_per_episode_s * full_episode_s,
             "same_bytes_at_every_worker_count": len({c["best"]["manifest_bytes"] for c in big}) == 1}
-    return {"reference": ref, "cases": out_cases, "linearity": linearity, "memory_growth": memory_growth,
+    return {"reference": reference, "cases": out_cases, "linearity": linearity, "memory_growth": memory_growth,
             "disk": disk, "targets": targets}
 
 
@@ -555,8 +620,47 @@ def _sources_hash_now() -> str | None:
     return compute() if compute is not None else None
 
 
+def measure_run(k: int, workers: int, work_dir: Path | None) -> dict[str, Any]:
+    """One repetition, in this process (a fresh one, `run_child`): the warm-up (the reference's batch
+    kernel and a generation of one episode per split at ``workers``), the reference, then the generation
+    of ``k`` episodes per split at ``workers``."""
+    recipe = load_recipe(RECIPE_PATH)
+    inputs = reference_inputs(recipe.shard_episodes, recipe.duration_s, 1.0 / recipe.sample_period_s)
+    warm_up_reference(inputs)
+    run_generation(recipe.with_episodes(1), workers, work_dir)
+    reference = run_reference(inputs)
+    generation = run_generation(recipe.with_episodes(k), workers, work_dir)
+    return {"episodes_per_split": k, "workers": workers, "pid": os.getpid(),
+            "sources_hash": numba_cache.SOURCES_HASH, "sources_hash_end": _sources_hash_now(),
+            "reference": reference, "generation": generation}
+
+
+def run_child(k: int, workers: int, work_dir: Path | None) -> dict[str, Any]:
+    """`measure_run` in a fresh process (this script with ``--child-run``), so that every run starts from
+    the same state, as one ``ema-env generate`` does; its output is inherited, its result read back. If
+    the package's sources changed while it ran (its workers would have compiled in the timed run), it is
+    run again, up to `SOURCE_CHANGE_RETRIES` times."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--child-run", str(k), str(workers)]
+    cmd += ["--work-dir", str(work_dir)] if work_dir is not None else []
+    for attempt in range(1, SOURCE_CHANGE_RETRIES + 2):
+        with tempfile.TemporaryDirectory(prefix="dataset_speed-child-") as tmp:
+            out = Path(tmp) / "result.json"
+            proc = subprocess.run([*cmd, "--child-out", str(out)], check=False, timeout=CHILD_TIMEOUT_S)
+            if proc.returncode != 0:
+                raise RuntimeError(f"the measuring process ({k} episodes per split, {_workers(workers)}) failed "
+                                   f"({proc.returncode})")
+            result = json.loads(out.read_text())
+        result["attempts"] = attempt
+        result["sources_changed"] = result["sources_hash_end"] not in (None, result["sources_hash"])
+        if not result["sources_changed"] or attempt > SOURCE_CHANGE_RETRIES:
+            break
+        print(f"    the package's sources changed during the run: again ({attempt}/{SOURCE_CHANGE_RETRIES})",
+              flush=True)
+    return result
+
+
 def run_all(cfg: Config, profile_out: Path, work_dir: Path | None = None) -> dict[str, Any]:
-    """Warm-up, the interleaved repetitions, the profile; the JSON-ready result."""
+    """The rounds of runs (each in a fresh process), the profile; the JSON-ready result."""
     recipe = load_recipe(RECIPE_PATH)
     n_cores = cores()
     rate_hz = 1.0 / recipe.sample_period_s
@@ -570,47 +674,46 @@ def run_all(cfg: Config, profile_out: Path, work_dir: Path | None = None) -> dic
                    "episodes": {s.name: s.episodes for s in recipe.splits}},
         "work_dir": str(work_dir or tempfile.gettempdir()),
         "sources_hash_start": numba_cache.SOURCES_HASH,
-        "timing": "time.perf_counter; cpu_s = user + system time of this process and its children "
+        "timing": "time.perf_counter; cpu_s = user + system time of the measuring process and its children "
                   "(resource.getrusage RUSAGE_SELF + RUSAGE_CHILDREN), the workers being joined by generate; "
-                  "best (shortest wall time) of the repetitions, interleaved, after an untimed warm-up",
+                  "every run in a fresh process after an untimed warm-up, the reference timed just before the "
+                  "generation; best (shortest wall time) of the repetitions, made in rounds of every case",
         "definitions": {
             "simulated_s": "episodes × duration + faulty episodes × duration (their healthy twins)",
             "per_core": "simulated_s per wall second / min(workers, cores)",
             "ratio_per_core_to_simulate_batch": "per_core / simulate_batch's simulated s per wall s (best of "
-                                                "its repetitions in this run)",
+                                                "all its repetitions in this run)",
             "linearity": "(wall s per episode at the larger size) / (wall s per episode at the smaller)",
-            "peak_rss_bytes": "the larger of this process's VmHWM (reset before each run) and a worker's VmHWM, "
-                              "over the repetitions",
+            "peak_rss_bytes": "the larger of the measuring process's VmHWM (reset before each run) and a "
+                              "worker's VmHWM, over the repetitions",
             "bytes_per_episode_s": "sum of the manifest's file sizes / (episodes × duration)"},
     }
     t0 = time.perf_counter()
     stage = lambda name: print(f"[{time.perf_counter() - t0:6.1f} s] {name}", flush=True)  # noqa: E731
-    inputs = reference_inputs(recipe.shard_episodes, recipe.duration_s, rate_hz)
+    import kernel_speed  # the reference's scenarios
+
     meta["reference"] = {"how": "ema_env.simulate_batch(level='full', ..., output_rate_hz=1/sample_period_s, "
                                 "on_blowup='flag'), inputs held on the output grid",
                          "scenarios": recipe.shard_episodes, "duration_s": recipe.duration_s,
-                         "output_rate_hz": rate_hz, "variation": inputs["variation"]}
-    stage("warm-up (numba compilation or cache load)")
-    warm_up_reference(inputs)
-    for w in cfg.workers:
-        run_generation(recipe.with_episodes(1), w, work_dir)
-    cases: dict[tuple[int, int], list[dict[str, Any]]] = {(k, w): [] for w in cfg.workers for k in cfg.sizes}
-    reference_runs: list[dict[str, Any]] = []
+                         "output_rate_hz": rate_hz, "variation": kernel_speed.BATCH_VARIATION}
+    measured: dict[tuple[int, int], list[dict[str, Any]]] = {(k, w): [] for w in cfg.workers for k in cfg.sizes}
     for r in range(cfg.repeats):
         for w in cfg.workers:
-            reference_runs.append(run_reference(inputs))
             for k in (cfg.sizes if r % 2 == 0 else tuple(reversed(cfg.sizes))):
-                stage(f"round {r + 1}/{cfg.repeats}: {k} episodes per split, {w} worker{'s' if w > 1 else ''}")
-                cases[k, w].append(run_generation(recipe.with_episodes(k), w, work_dir))
-    _, ru_self, ru_children = _cpu_and_maxrss()
-    cases = {key: cases[key] for key in sorted(cases, key=lambda kw: (kw[1], kw[0]))}
-    result = {"meta": meta, **summarise(cfg, recipe, cases, reference_runs, n_cores, (ru_self, ru_children))}
+                stage(f"round {r + 1}/{cfg.repeats}: {k} episodes per split, {_workers(w)} (a fresh process)")
+                measured[k, w].append(run_child(k, w, work_dir))
+    result = {"meta": meta, **summarise(cfg, recipe, measured, n_cores)}
+    children = [m for runs in measured.values() for m in runs]
+    meta["runs_repeated_after_a_source_change"] = sum(m["attempts"] - 1 for m in children)
+    meta["runs_with_a_source_change"] = sum(bool(m["sources_changed"]) for m in children)
     stage("profile of one shard")
     result["profile"] = profile_shard(recipe, cfg.profile_episodes or recipe.shard_episodes, cfg.repeats,
                                       work_dir, profile_out)
     stage("done")
     meta["sources_hash_end"] = _sources_hash_now()
     meta["sources_changed_during_run"] = meta["sources_hash_end"] not in (None, meta["sources_hash_start"])
+    meta["sources_hashes_seen"] = sorted({h for m in children for h in (m["sources_hash"], m["sources_hash_end"])
+                                          if h is not None})
     try:
         meta["load_average_end_1_5_15_min"] = list(os.getloadavg())
     except OSError:
@@ -652,12 +755,12 @@ def render_table(result: dict[str, Any]) -> str:
     """The Markdown tables of a result (as written to the JSON): rates, targets, then bytes on disk."""
     meta, ref, cases, targets = (result[k] for k in ("meta", "reference", "cases", "targets"))
     lines = ["| Run | Episodes (twins) | Simulated s | Wall | Simulated s/s | Per core | Episodes/s | "
-             "vs `simulate_batch` per core | Met | CPU used | Peak RSS |",
+             "vs `simulate_batch` per core | Met | CPU used | Peak RSS: largest process / all |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
-    ref_rate = ref["simulated_s_per_wall_s"]
+    rate = ref["simulated_s_per_wall_s"]
     lines.append(f"| `simulate_batch`, {ref['scenarios']} scenarios × {meta['reference']['duration_s']:g} s, "
                  f"{meta['reference']['output_rate_hz']:g} Hz (reference) | {ref['scenarios']} | "
-                 f"{ref['simulated_s']:.4g} | {ref['wall_s']:.3g} s | {ref_rate:.4g} | {ref_rate:.4g} | — | 1× | — | "
+                 f"{ref['simulated_s']:.4g} | {ref['wall_s']:.3g} s | {rate:.4g} | {rate:.4g} | — | 1× | — | "
                  f"{ref['cpu_s'] / ref['wall_s']:.2f} | — |")
     for c in cases:
         b = c["best"]
@@ -666,7 +769,8 @@ def render_table(result: dict[str, Any]) -> str:
                      f"({b['faulty_episodes']}) | {b['simulated_s']:.4g} | {b['wall_s']:.3g} s | "
                      f"{c['simulated_s_per_wall_s']:.4g} | {c['simulated_s_per_wall_s_per_core']:.4g} | "
                      f"{c['episodes_per_s']:.3g} | {c['ratio_per_core_to_simulate_batch']:.2f}× | "
-                     f"{_met(c['target_met'])} | {c['cpu_cores_used']:.2f} | {_si(c['peak_rss_bytes'], 'B')} |")
+                     f"{_met(c['target_met'])} | {c['cpu_cores_used']:.2f} | {_si(c['peak_rss_bytes'], 'B')} / "
+                     f"{_si(c['total_peak_sampled_bytes'], 'B')} |")
     lin, mem = result["linearity"], result["memory_growth"]
     lines += ["", "| Target | Measured | Threshold | Met |", "|---|---|---|---|"]
     k2 = targets["ratio_per_core"]["episodes_per_split"]
@@ -675,19 +779,37 @@ def render_table(result: dict[str, Any]) -> str:
                      f"{t['value']:.2f}× | ≥ {targets['ratio_per_core']['threshold']:g}× | {_met(t['met'])} |")
     for w, v in lin.items():
         (na, nb), (pa_, pb_) = v["episodes"], v["wall_s_per_episode"]
+        median = f", median of the repetitions {v['ratio_of_medians']:.2f}" if "ratio_of_medians" in v else ""
         lines.append(f"| wall time per episode at {nb} / at {na} episodes, {_workers(int(w))} | "
-                     f"{v['ratio']:.2f} ({pa_ * 1e3:.3g} → {pb_ * 1e3:.3g} ms; fit {v['fit_fixed_s']:.2g} s + "
+                     f"{v['ratio']:.2f} ({pa_ * 1e3:.3g} → {pb_ * 1e3:.3g} ms{median}; fit {v['fit_fixed_s']:.2g} s + "
                      f"{v['fit_s_per_episode'] * 1e3:.3g} ms/episode) | ≤ {TARGET_LINEARITY:g} | {_met(v['met'])} |")
     p = targets["peak_rss"]
-    grow = "; ".join(f"{_workers(int(w))}: {_si(g['peak_rss_bytes'][0], 'B')} → {_si(g['peak_rss_bytes'][1], 'B')}"
-                     for w, g in mem.items())
-    lines.append(f"| peak RSS, largest process ({grow}) | {_si(p['value_bytes'], 'B')} | "
-                 f"≤ {_si(p['threshold_bytes'], 'B')} | {_met(p['met'])} |")
-    if p.get("full_recipe_extrapolated_bytes") is not None:
-        n_full = next(iter(lin.values()))["full_recipe_episodes"]
-        lines.append(f"| peak RSS extrapolated to the full recipe ({n_full} episodes) from its growth | "
-                     f"{_si(p['full_recipe_extrapolated_bytes'], 'B')} | ≤ {_si(p['threshold_bytes'], 'B')} | "
-                     f"{_met(p['full_recipe_extrapolated_met'])} |")
+    limit = f"≤ {_si(p['threshold_bytes'], 'B')}"
+
+    def growth(key: str) -> str:
+        return "; ".join(f"{_workers(int(w))}: {_si(g[key]['values'][0], 'B')} → {_si(g[key]['values'][1], 'B')}"
+                         for w, g in mem.items() if key in g)
+
+    def at_full(key: str) -> str:
+        return "; ".join(f"{_workers(int(w))}: {_si(g[key]['full_recipe_bytes'], 'B')}" for w, g in mem.items()
+                         if key in g)
+
+    lines.append(f"| peak RSS, largest process ({growth('peak_rss_bytes')}) | {_si(p['value_bytes'], 'B')} | "
+                 f"{limit} | {_met(p['met'])} |")
+    lines.append(f"| peak RSS, all processes ({growth('total_peak_sampled_bytes')}) | "
+                 f"{_si(p['all_processes_bytes'], 'B')} | {limit} | {_met(p['all_processes_met'])} |")
+    per_episode = "; ".join(f"{_workers(int(w))}: {_si(g['main_peak_bytes']['values'][0], 'B')} → "
+                            f"{_si(g['main_peak_bytes']['values'][1], 'B')}, "
+                            f"{_si(g['main_peak_bytes']['bytes_per_episode'], 'B')}/episode"
+                            for w, g in mem.items() if "main_peak_bytes" in g)
+    lines.append(f"| the generating process alone ({per_episode}), extrapolated to the full recipe "
+                 f"({p['full_recipe_episodes']} episodes): {at_full('main_peak_bytes')} | "
+                 f"{_si(p['main_process_full_recipe_extrapolated_bytes'], 'B')} | — | — |")
+    bound = "; ".join(f"{_workers(int(w))}: {_si(g['all_processes_full_recipe_bound_bytes'], 'B')}"
+                      for w, g in mem.items() if "all_processes_full_recipe_bound_bytes" in g)
+    lines.append(f"| all processes for the full recipe, bound: the generating process extrapolated + the "
+                 f"workers' peaks ({bound}) | {_si(p['all_processes_full_recipe_bound_bytes'], 'B')} | {limit} | "
+                 f"{_met(p['all_processes_full_recipe_bound_met'])} |")
     d = result["disk"]
     kinds = d["bytes_per_episode_s_by_kind"]
     lines += ["", "| Bytes on disk per stored simulated second | " + " | ".join(kinds) + " | all |",
@@ -704,12 +826,13 @@ def render_table(result: dict[str, Any]) -> str:
     foot = (f"{meta['cpu_model']}, {meta['logical_cpus']} logical CPUs ({meta['cores']} usable){load_s}; one "
             f"thread per process; numba {ver['numba']}, numpy {ver['numpy']}, pyarrow {ver['pyarrow']}; recipe "
             f"`{rec['name']}` shrunk to k episodes per split ({rec['duration_s']:g} s each, "
-            f"{rec['shard_episodes']} a shard), written to a fresh directory per run; best of {meta['repeats']} "
-            f"interleaved repetitions (wall clock) after a warm-up; {meta['date'][:10]}"
+            f"{rec['shard_episodes']} a shard), written to a fresh directory per run; each run in a fresh process "
+            f"after a warm-up, best of {meta['repeats']} rounds of every case (wall clock); {meta['date'][:10]}"
             f"{' (quick run)' if meta['quick'] else ''}. Simulated s count the healthy twins of the faulty "
             f"episodes (not stored); per core = simulated s/s ÷ min(workers, usable CPUs); CPU used = CPU "
-            f"time of the process and its workers ÷ wall time; peak RSS = the larger of this process's and a "
-            f"worker's own peak (`/proc` VmHWM). The full recipe would take "
+            f"time of the process and its workers ÷ wall time; peak RSS = the larger of the generating process's "
+            f"and a worker's own peak (`/proc` VmHWM), all = the largest sum of the resident sets of the process "
+            f"and its workers, sampled every {MEMORY_SAMPLE_S * 1e3:g} ms. The full recipe would take "
             f"{_si(d['full_recipe_bytes_extrapolated'], 'B')} on disk "
             f"({d['full_recipe_episode_s']:g} stored simulated s).")
     if prof:
@@ -717,16 +840,23 @@ def render_table(result: dict[str, Any]) -> str:
         named = {"simulation": share["plant_rk4"] + share["sensor_pass"] + share["step_python"],
                  "RK4": share["plant_rk4"], "sensor pass": share["sensor_pass"],
                  "engine set-up": share["engine_setup"], "tables": share["tables"], "Parquet": share["parquet"],
-                 "checksums": share["checksums"], "file writes": share["disk_writes"]}
+                 "checksums": share["checksums"], "file writes": share["disk_writes"],
+                 "draws": share["episode_draws"] + share["detectability"] + share["manifest"]}
         foot += (f" One shard under cProfile ({prof['episodes']} episodes + {prof['faulty_episodes']} twins, "
-                 f"1 worker, {prof['total_s']:.3g} s; {prof['unprofiled_wall_s']:.3g} s unprofiled): "
+                 f"1 worker, {prof['total_s']:.3g} s a run over {prof.get('profiled_runs', 1)} runs; "
+                 f"{prof['unprofiled_wall_s']:.3g} s unprofiled): "
                  f"simulation {named['simulation']:.0%} (RK4 steps {named['RK4']:.0%}, sensor pass and sample "
                  f"logs {named['sensor pass']:.0%}), engine set-up {named['engine set-up']:.0%}, tables "
                  f"{named['tables']:.0%}, Parquet encoding {named['Parquet']:.0%}, checksums "
-                 f"{named['checksums']:.0%}, file writes {named['file writes']:.0%}, the rest "
+                 f"{named['checksums']:.0%}, file writes {named['file writes']:.0%}, episode draws, detectability "
+                 f"labels and manifest {named['draws']:.0%}, the rest "
                  f"{share['other']:.0%}.")
-    if meta.get("sources_changed_during_run"):
-        foot += " The package's sources changed during the run: some timings may include numba compilation."
+    if meta.get("runs_with_a_source_change"):
+        foot += (f" The package's sources changed during {meta['runs_with_a_source_change']} of the runs even "
+                 f"after retries: their timings may include numba compilation.")
+    elif meta.get("runs_repeated_after_a_source_change"):
+        foot += (f" {meta['runs_repeated_after_a_source_change']} run(s) were made again because the package's "
+                 f"sources changed while they ran.")
     return "\n".join(lines) + "\n\n" + foot
 
 
@@ -760,9 +890,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "afterwards (default: the system's temporary directory)")
     parser.add_argument("--table", type=Path, default=None, metavar="JSON",
                         help="print the tables of an existing result and exit")
+    parser.add_argument("--child-run", type=int, nargs=2, default=None, metavar=("K", "WORKERS"),
+                        help=argparse.SUPPRESS)
+    parser.add_argument("--child-out", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.table is not None:
         print(render_table(json.loads(args.table.read_text())))
+        return 0
+    if args.child_run is not None:
+        k, workers = args.child_run
+        args.child_out.write_text(json.dumps(_clean(measure_run(k, workers, args.work_dir))))
         return 0
     cfg = Config.smoke() if args.quick else Config.full()
     profile_out = args.profile_out or args.out.with_name(f"{args.out.stem}_profile.txt")

@@ -1,9 +1,10 @@
 """Write the speed tables of the top-level README and of benchmarks/README.md from the benchmarks' JSON
 results.
 
-Run after ``benchmarks/kernel_speed.py``, ``benchmarks/env_speed.py`` and ``benchmarks/cold_start.py``; it
-replaces what stands between the ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` markers of both files
-with the table each script renders from its own result file, so the README quotes only measured numbers.
+Run after ``benchmarks/kernel_speed.py``, ``benchmarks/env_speed.py``, ``benchmarks/cold_start.py`` and
+``benchmarks/dataset_speed.py``; it replaces what stands between the ``<!-- NAME:start -->`` and
+``<!-- NAME:end -->`` markers of both files with the table each script renders from its own result file,
+so the README quotes only measured numbers.
 A section whose result file does not exist yet is left as it is (with a note on stdout).
 
     python benchmarks/update_readme.py                      # every section
@@ -22,6 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import cold_start  # noqa: E402
+import dataset_speed  # noqa: E402
 import env_speed  # noqa: E402
 import kernel_speed  # noqa: E402
 
@@ -29,6 +31,7 @@ SECTIONS = {
     "kernel_speed": (ROOT / "benchmarks" / "results" / "kernel_speed.json", kernel_speed.render_table),
     "env_speed": (ROOT / "benchmarks" / "results" / "env_speed.json", env_speed.render_table),
     "cold_start": (ROOT / "benchmarks" / "results" / "cold_start.json", cold_start.render_table),
+    "dataset_speed": (ROOT / "benchmarks" / "results" / "dataset_speed.json", dataset_speed.render_table),
 }
 
 

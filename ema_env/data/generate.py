@@ -343,7 +343,7 @@ def _run_local(recipe: Recipe, todo: list[ShardSpec], workers: int,
             futures = {pool.submit(work, sent, spec): spec for spec in pending}
             pending = []
             for future in concurrent.futures.as_completed(futures):
-                spec = futures[future]
+                spec = futures.pop(future)              # its bytes are freed once written
                 try:
                     files = future.result()
                 except concurrent.futures.process.BrokenProcessPool:
@@ -367,7 +367,7 @@ def _run_dask(recipe: Recipe, todo: list[ShardSpec], scheduler: str,
         futures = {client.submit(shard_files, sent, spec, pure=False, retries=SHARD_RETRIES): spec
                    for spec in todo}
         for future in as_completed(futures):
-            done(futures[future], future.result())
+            done(futures.pop(future), future.result())
 
 
 def generate(recipe: Recipe, out_dir: str | os.PathLike, *, workers: int | None = None,

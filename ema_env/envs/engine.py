@@ -232,9 +232,11 @@ class Engine:
                                                               for e in episodes],
             ambient_temperature_degc=[e.ambient_temperature_degc for e in episodes],
             initial_temperature_degc=[e.initial_temperature_degc for e in episodes])
+        profiles = [self._compile_profiles(e) for e in episodes]
+        self._grow_profile_tables(max(len(per) + len(loc) for pair in profiles for per, loc, _, _ in pair))
         std = c.sensors.std_array()
         res = c.sensors.resolution_array()
-        for i, e in zip(idx.tolist(), episodes, strict=True):
+        for i, e, tables in zip(idx.tolist(), episodes, profiles, strict=True):
             self.episodes[i] = e
             ep = self.ep[i]
             ep[EP.class_id] = e.fault_class_id
@@ -247,7 +249,7 @@ class Engine:
             ep[EP.noise_std:EP.noise_std + NM] = std * e.noise_scale
             ep[EP.resolution:EP.resolution + NM] = res * e.resolution_scale
             self.cnt[i, CNT.noise_key] = int(e.noise_seed.generate_state(1, np.uint64)[0] >> np.uint64(1))
-            self._load_profiles(i, e)
+            self._load_profiles(i, tables)
             self.episode_seed[i] = e.episode_seed
             self.class_id[i] = e.fault_class_id
             self.class_name[i] = e.fault_class_name
@@ -268,16 +270,21 @@ class Engine:
             self.traces[i] = np.nan
             self._trace(i, 0, self.rec[i:i + 1, :, 0:1])
 
-    def _load_profiles(self, i: int, e: Episode) -> None:
-        """Compile the episode's command and load profiles into the tables of sub-env ``i``."""
+    def _compile_profiles(self, e: Episode) -> list:
+        """The episode's command and load profiles as tables (`compile_profile`)."""
         dt = self.config.sample_period_s
-        compiled = [compile_profile(e.mission.command_m, dt), compile_profile(e.mission.air_load.profile, dt)]
-        need = max(len(per) + len(loc) for per, loc, _, _ in compiled)
-        if need > self.tabs.shape[2]:
-            grown = np.zeros(self.tabs.shape[:2] + (max(need, 2 * self.tabs.shape[2]), N_COLUMNS))
+        return [compile_profile(e.mission.command_m, dt), compile_profile(e.mission.air_load.profile, dt)]
+
+    def _grow_profile_tables(self, terms: int) -> None:
+        """Room for ``terms`` terms per profile (the arena is packed again, once, if it must grow)."""
+        if terms > self.tabs.shape[2]:
+            grown = np.zeros(self.tabs.shape[:2] + (max(terms, 2 * self.tabs.shape[2]), N_COLUMNS))
             grown[:, :, :self.tabs.shape[2]] = self.tabs
             self.tabs = grown
             self._pack()
+
+    def _load_profiles(self, i: int, compiled: list) -> None:
+        """Load compiled command and load profiles (`_compile_profiles`) into the tables of sub-env ``i``."""
         for which, (periodic, local, limit, fade_end_s) in enumerate(compiled):
             self.tabs[i, which, :len(periodic)] = periodic
             self.tabs[i, which, len(periodic):len(periodic) + len(local)] = local
