@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -32,11 +33,8 @@ def _checksums(root: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def mini(tmp_path_factory) -> tuple:
-    recipe = load_recipe(MINI)
-    root = tmp_path_factory.mktemp("mini")
-    generate(recipe, root, workers=1, progress=False, recipe_text=MINI.read_text())
-    return recipe, root
+def mini(mini_dataset) -> tuple:
+    return mini_dataset
 
 
 def _read(root: Path, kind: str, split: str) -> dict[str, np.ndarray]:
@@ -139,14 +137,22 @@ def test_the_bytes_do_not_depend_on_the_workers_or_the_scheduler(mini, tmp_path)
     assert _checksums(tmp_path / "dask") == reference
 
 
-def test_a_killed_run_resumes_without_duplicates(mini, tmp_path):
-    recipe, root = mini
+def test_a_killed_run_resumes_without_duplicates(tmp_path):
+    """A run killed (SIGKILL) after its first shard, then started again, ends with the bytes of a clean run:
+    the mini recipe with one episode a shard, so that the kill lands mid-way."""
+    text = re.sub(r"(?m)^shard_episodes = .*$", "shard_episodes = 1", MINI.read_text())
+    recipe_path = tmp_path / "one-a-shard.toml"
+    recipe_path.write_text(text)
+    recipe = load_recipe(recipe_path)
+    clean = tmp_path / "clean"
+    generate(recipe, clean, workers=1, progress=False, recipe_text=text)
     out = tmp_path / "resumed"
-    command = [sys.executable, "-m", "ema_env", "generate", str(MINI), "--out", str(out), "--workers", "1"]
+    command = [sys.executable, "-m", "ema_env", "generate", str(recipe_path), "--out", str(out), "--workers", "1",
+               "--no-progress"]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 240
     while not list((out / "shards").rglob("*.json")) and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
+        time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (out / "manifest.json").exists()
@@ -154,7 +160,7 @@ def test_a_killed_run_resumes_without_duplicates(mini, tmp_path):
     assert 0 < len(done) < len(plan_shards(recipe))              # killed mid-way
     resumed = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
-    assert _checksums(out) == _checksums(root)
+    assert _checksums(out) == _checksums(clean)
     assert store.verify(out) == []
     ids = [i for split in SPLITS for i in _read(out, "episodes", split)["episode_id"].tolist()]
     assert len(ids) == len(set(ids)) == sum(len(recipe.plan(s)) for s in SPLITS)

@@ -1,0 +1,68 @@
+"""The scorer on a generated dataset: the sanity rows bound the score, causality is enforced, bad outputs
+are refused by name."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pyarrow")
+
+import ema_env.data  # noqa: E402
+from detectors.base import N_CLASSES, Detector  # noqa: E402
+from detectors.sanity import Always, Never, Oracle  # noqa: E402
+from ema_env.scoring import score  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def train(mini_dataset):
+    return ema_env.data.load(mini_dataset[1], split="train")
+
+
+def test_oracle_scores_100_never_0_and_always_far_below(train):
+    never, oracle, always = (score(d, train, bootstrap=0) for d in (Never(), Oracle(), Always()))
+    assert never["score"] == 0.0 and never["false_alarms"] == 0
+    assert oracle["score"] == pytest.approx(100.0) and oracle["event_recall"] == 1.0
+    assert oracle["isolation_accuracy_at_first_alarm"] == 1.0 and oracle["false_alarms"] == 0
+    assert always["score"] < -50.0 and always["healthy_episodes_with_alarm"] == 1.0   # 1 s episodes: one cooldown
+    assert oracle["recipe_hash"] == train.manifest["recipe_hash"] and oracle["split"] == "train"
+    assert len(oracle["episodes_results"]) == len(train)
+
+
+class _PeeksAhead(Detector):
+    """Alarms one sample before the fault's signature would allow: it reads the next sample."""
+
+    name = "peeks-ahead"
+
+    def detect(self, episode):
+        x = episode["X"][:, 0]
+        nxt = np.append(x[1:], x[-1])                    # the next sample: not causal
+        alarm = np.abs(nxt - x) > 0.0
+        proba = np.zeros((x.size, N_CLASSES))
+        proba[:, 1] = 1.0
+        return alarm.astype(float), alarm, proba
+
+
+class _WrongLength(Never):
+    name = "wrong-length"
+
+    def detect(self, episode):
+        s, a, p = super().detect(episode)
+        return s[:-1], a[:-1], p[:-1]
+
+
+class _NaNScore(Never):
+    name = "nan-score"
+
+    def detect(self, episode):
+        s, a, p = super().detect(episode)
+        return s * np.nan, a, p
+
+
+def test_a_detector_that_peeks_ahead_is_refused_by_name(train):
+    with pytest.raises(ValueError, match="'peeks-ahead' is not causal"):
+        score(_PeeksAhead(), train, bootstrap=0)
+
+
+@pytest.mark.parametrize("detector, message", [(_WrongLength(), "shapes"), (_NaNScore(), "finite")])
+def test_bad_detector_outputs_are_refused_by_name(train, detector, message):
+    with pytest.raises(ValueError, match=f"{detector.name}.*{message}"):
+        score(detector, train, bootstrap=0)
