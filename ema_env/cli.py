@@ -8,6 +8,9 @@
 * ``info``: version, model levels, the parameters of `EMAParams.paper` with their units, the channels.
 * ``generate RECIPE --out DIR [--workers N | --scheduler ADDRESS] [--episodes K] [--overwrite]``: generate or
   resume a labelled fault dataset (`ema_env.data.generate`).
+* ``score --detector NAME|module:Class --dataset DIR [--split S] --out DIR``: fit a detector on the train
+  split (thresholds from train and val) and score it (`ema_env.scoring`), writing report.json, episodes.csv
+  and report.md.
 * ``card DIR --out FILE``: the dataset card of a generated dataset (`ema_env.data.card`).
 * ``verify DIR``: check a dataset folder against its ``manifest.json`` (sizes, SHA-256, Parquet row counts,
   stray files; `ema_env.data.store.verify`): one OK line and status 0, or each problem on stderr and status 1.
@@ -115,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="ema-env", description="Flight-control EMA simulator (Fu, Maré & Fu "
                                      "2016): reproduce the paper's figures, run a scenario, show the model.")
-    sub = parser.add_subparsers(dest="command", metavar="{reproduce,simulate,info,generate,verify,card,export-minari}")
+    sub = parser.add_subparsers(dest="command",
+                                metavar="{reproduce,simulate,info,generate,verify,card,score,export-minari}")
     sub.required = True
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Figs. 15-18 (figures and figures.json)")
@@ -158,6 +162,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     ver = sub.add_parser("verify", help="check a dataset folder against its manifest (sizes, SHA-256, row counts)")
     ver.add_argument("dir", type=Path, metavar="DIR", help="dataset folder (holding manifest.json)")
+
+    sc = sub.add_parser("score", help="fit a detector on a dataset's train split and score it on another split")
+    sc.add_argument("--detector", required=True, metavar="NAME|module:Class",
+                    help="a registered short name (entry-point group ema_env.detectors) or module:Class")
+    sc.add_argument("--dataset", required=True, type=Path, metavar="DIR", help="generated dataset folder")
+    sc.add_argument("--split", default="test", help="split to score (default test)")
+    sc.add_argument("--protocol", default="standard", help="scoring profile (default standard)")
+    sc.add_argument("--out", required=True, type=Path, metavar="DIR", help="report folder")
 
     card = sub.add_parser("card", help="write the dataset card of a generated dataset")
     card.add_argument("dir", type=Path, metavar="DIR", help="dataset folder (holding manifest.json)")
@@ -358,6 +370,21 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 
 @_dataset_command
+def _cmd_score(args: argparse.Namespace) -> int:
+    import ema_env.data
+    from ema_env.scoring import score
+    from ema_env.scoring.report import resolve_detector, write_report
+
+    detector = resolve_detector(args.detector)().fit(ema_env.data.load(args.dataset, split="train"),
+                                                      ema_env.data.load(args.dataset, split="val"))
+    report = score(detector, ema_env.data.load(args.dataset, split=args.split), protocol=args.protocol)
+    paths = write_report(report, args.out)
+    print(f"{report['detector']} on {report['dataset']} ({args.split}): score {report['score']:.1f}; "
+          f"report in {paths['md']}")
+    return 0
+
+
+@_dataset_command
 def _cmd_card(args: argparse.Namespace) -> int:
     from ema_env.data.card import render_card
 
@@ -418,7 +445,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse reports errors (status 2) and --help (status 0) this way
         return int(exc.code) if isinstance(exc.code, int) else 2
     handlers = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "info": _cmd_info,
-                "generate": _cmd_generate, "verify": _cmd_verify, "card": _cmd_card,
+                "generate": _cmd_generate, "verify": _cmd_verify, "card": _cmd_card, "score": _cmd_score,
                 "export-minari": _cmd_export_minari}
     try:
         return handlers[args.command](args)

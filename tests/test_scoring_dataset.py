@@ -66,3 +66,31 @@ def test_a_detector_that_peeks_ahead_is_refused_by_name(train):
 def test_bad_detector_outputs_are_refused_by_name(train, detector, message):
     with pytest.raises(ValueError, match=f"{detector.name}.*{message}"):
         score(detector, train, bootstrap=0)
+
+
+def test_the_command_line_scores_a_registered_or_a_user_detector(mini_dataset, tmp_path):
+    """``ema-env score`` with a short name (entry points) and with module:Class writes the JSON, the
+    per-episode CSV from which the score is recomputed, and the Markdown."""
+    import csv
+    import json
+    import subprocess
+    import sys
+
+    from ema_env.scoring import PROFILES
+    root = mini_dataset[1]
+    for spec, expected in (("oracle", 100.0), ("detectors.sanity:Never", 0.0)):
+        out = tmp_path / spec.replace(":", "_")
+        done = subprocess.run([sys.executable, "-m", "ema_env", "score", "--detector", spec, "--dataset", str(root),
+                               "--split", "train", "--out", str(out)], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        report = json.loads((out / "report.json").read_text())
+        assert report["score"] == pytest.approx(expected)
+        rows = list(csv.DictReader((out / "episodes.csv").open()))
+        faulty = [r for r in rows if int(r["true_class"]) != 0]
+        recomputed = 100.0 * (sum(float(r["credit"]) for r in rows) - PROFILES["standard"].false_alarm_weight
+                              * sum(int(r["false_alarms"]) for r in rows)) / len(faulty)
+        assert recomputed == pytest.approx(report["score"])
+        assert "| score |" in (out / "report.md").read_text()
+    bad = subprocess.run([sys.executable, "-m", "ema_env", "score", "--detector", "bogus", "--dataset", str(root),
+                          "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1 and "unknown detector 'bogus'" in bad.stderr and "oracle" in bad.stderr
