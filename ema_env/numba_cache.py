@@ -29,9 +29,9 @@ run is not silent.
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import os
+import re
 import shutil
 import sys
 import time
@@ -55,29 +55,39 @@ def _module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
+#: Import statements, read as text (a full parse of the package costs more than the rest of ``import ema_env``):
+#: ``from`` with its leading dots, module and names (parenthesised or not), and plain ``import``. A match in a
+#: docstring can only add a module to `compiled_sources`, never drop one.
+_FROM = re.compile(r"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)", re.M)
+_IMPORT = re.compile(r"^[ \t]*import[ \t]+([\w., \t]+)", re.M)
+
+
+def _names(text: str) -> list[str]:
+    """The imported names of an import list (comments, parentheses and ``as`` aliases dropped)."""
+    text = re.sub(r"#[^\n]*", "", text).strip("() \t\n")
+    return [item.split()[0] for item in text.replace("\n", " ").split(",") if item.strip()]
+
+
 def _imports(path: Path, modules: dict[str, Path]) -> tuple[set[str], bool]:
     """The package modules ``path`` imports, and whether it imports numba (directly or through ema_env.jit)."""
     name = _module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    source = path.read_text()
+    targets = [t for m in _IMPORT.finditer(source) for t in _names(m.group(1))]
+    for dots, base, names in _FROM.findall(source):
+        if dots:
+            anchor = package.split(".")[:len(package.split(".")) - len(dots) + 1]
+            base = ".".join(anchor + ([base] if base else []))
+        targets += [f"{base}.{alias}" if f"{base}.{alias}" in modules else base for alias in _names(names)]
     found: set[str] = set()
     uses_numba = False
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        targets: list[str] = []
-        if isinstance(node, ast.Import):
-            targets = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
-                base = ".".join(anchor + ([base] if base else []))
-            targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base for alias in node.names]
-        for target in targets:
-            uses_numba |= target == "numba" or target.startswith(("numba.", "ema_env.jit"))
-            while target:
-                if target in modules and target != name:
-                    found.add(target)
-                    break
-                target = target.rpartition(".")[0]
+    for target in targets:
+        uses_numba |= target == "numba" or target.startswith(("numba.", "ema_env.jit"))
+        while target:
+            if target in modules and target != name:
+                found.add(target)
+                break
+            target = target.rpartition(".")[0]
     return found, uses_numba
 
 
