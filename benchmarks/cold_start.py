@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-import _machine  # noqa: F401  (first: one thread for every numerical library, inherited by the children)
+import _machine  # (first: one thread for every numerical library, inherited by the children)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "cold_start.json"
@@ -405,11 +405,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not figures and not args.no_figures:
         print("matplotlib is not installed: reproduce runs with --no-figures", flush=True)
     result = run_all(args.quick, figures)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print()
-    print(render_table(result))
-    print(f"\nwrote {args.out} in {result['meta']['total_runtime_s']:.0f} s")
+    _machine.write_result(result, args.out, render_table)
     return 0
 
 

@@ -63,7 +63,6 @@ import dataclasses
 import datetime
 import io
 import json
-import math
 import os
 import pstats
 import re
@@ -78,7 +77,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-import _machine  # noqa: F401  (first: one thread for every numerical library, inherited by the workers)
+import _machine  # (first: one thread for every numerical library, inherited by the workers)
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 import pyarrow  # noqa: E402
@@ -452,7 +451,7 @@ def profile_shard(recipe: Recipe, episodes: int, repeats: int, work_dir: Path | 
     return {"episodes": best["episodes"], "faulty_episodes": best["faulty_episodes"],
             "simulated_s": best["simulated_s"], "unprofiled_wall_s": best["wall_s"],
             "unprofiled_cpu_s": best["cpu_s"], "unprofiled_all_wall_s": [r["wall_s"] for r in plain],
-            "report": _rel(report), **parts,
+            "report": _machine.relative(report), **parts,
             "parts": {k: d for k, d, _ in PROFILE_PARTS}}
 
 
@@ -668,7 +667,7 @@ def run_all(cfg: Config, profile_out: Path, work_dir: Path | None = None) -> dic
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": cfg.quick, "repeats": cfg.repeats, "sizes_episodes_per_split": list(cfg.sizes),
         "workers": list(cfg.workers), "cores": n_cores, **machine_info(),
-        "recipe": {"path": _rel(RECIPE_PATH), "name": recipe.name, "hash": recipe.hash,
+        "recipe": {"path": _machine.relative(RECIPE_PATH), "name": recipe.name, "hash": recipe.hash,
                    "duration_s": recipe.duration_s, "sample_period_s": recipe.sample_period_s,
                    "shard_episodes": recipe.shard_episodes, "healthy_twins_stored": recipe.healthy_twins,
                    "episodes": {s.name: s.episodes for s in recipe.splits}},
@@ -724,13 +723,6 @@ def run_all(cfg: Config, profile_out: Path, work_dir: Path | None = None) -> dic
 
 # ---------------------------------------------------------------------------------------------------------
 # report
-
-
-def _rel(path: Path) -> str:
-    try:
-        return str(path.resolve().relative_to(ROOT))
-    except ValueError:
-        return str(path)
 
 
 def _si(value: float | None, unit: str = "") -> str:
@@ -863,26 +855,12 @@ def render_table(result: dict[str, Any]) -> str:
 # ---------------------------------------------------------------------------------------------------------
 
 
-def _clean(value: Any) -> Any:
-    """JSON-ready: numpy scalars to Python, non-finite floats to None, tuple keys to strings."""
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, (np.floating, np.integer)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: run, write the JSON and the profile, print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a smoke test")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON output (default {_rel(DEFAULT_OUT)})")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"JSON output (default {_machine.relative(DEFAULT_OUT)})")
     parser.add_argument("--profile-out", type=Path, default=None,
                         help="cProfile report (default: beside --out, <stem>_profile.txt)")
     parser.add_argument("--work-dir", type=Path, default=None,
@@ -899,18 +877,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.child_run is not None:
         k, workers = args.child_run
-        args.child_out.write_text(json.dumps(_clean(measure_run(k, workers, args.work_dir))))
+        args.child_out.write_text(json.dumps(_machine.json_ready(measure_run(k, workers, args.work_dir))))
         return 0
     cfg = Config.smoke() if args.quick else Config.full()
     profile_out = args.profile_out or args.out.with_name(f"{args.out.stem}_profile.txt")
     if args.work_dir is not None:
         args.work_dir.mkdir(parents=True, exist_ok=True)
-    result = _clean(run_all(cfg, profile_out, args.work_dir))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print()
-    print(render_table(result))
-    print(f"\nwrote {args.out} and {profile_out} in {result['meta']['total_runtime_s']:.0f} s")
+    result = _machine.json_ready(run_all(cfg, profile_out, args.work_dir))
+    _machine.write_result(result, args.out, render_table, also=profile_out)
     return 0
 
 

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, Callable, Sequence  # noqa: E402
 
-import _machine  # noqa: F401  (first: one thread for every numerical library)
+import _machine  # (first: one thread for every numerical library)
 import gymnasium as gym  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
@@ -364,7 +364,8 @@ def profile_single(env_id: str, steps: int, out: Path, seed: int = 0) -> dict[st
         where = name if filename == "~" else f"{_shorten_paths(filename)}:{line}({name})"
         top.append({"function": where, "ncalls": ncalls, "tottime_s": tottime, "cumtime_s": cumtime,
                     "cumtime_per_step_us": cumtime / steps * 1e6})
-    return {"env_id": env_id, "kwargs": kwargs, "steps": steps, "wall_s": wall, "file": _rel(out), "top": top}
+    return {"env_id": env_id, "kwargs": kwargs, "steps": steps, "wall_s": wall, "file": _machine.relative(out),
+            "top": top}
 
 
 def _import_roots() -> list[str]:
@@ -378,13 +379,6 @@ def _shorten_paths(text: str) -> str:
     for root in _import_roots():
         text = text.replace(root.rstrip("/") + "/", "")
     return text
-
-
-def _rel(path: Path) -> str:
-    try:
-        return str(path.resolve().relative_to(ROOT))
-    except ValueError:
-        return str(path)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -516,26 +510,12 @@ def run_all(settings: Settings, profile_out: Path) -> dict[str, Any]:
     return result
 
 
-def _clean(value: Any) -> Any:
-    """JSON-ready: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, (np.floating, np.integer)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: run, write the JSON and the profile, print the table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="short repetitions, for a smoke test")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON output (default {_rel(DEFAULT_OUT)})")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"JSON output (default {_machine.relative(DEFAULT_OUT)})")
     parser.add_argument("--profile-out", type=Path, default=None,
                         help="cProfile report (default: beside --out, <stem>_profile.txt)")
     parser.add_argument("--table", type=Path, default=None, metavar="JSON",
@@ -546,12 +526,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     settings = Settings.smoke() if args.quick else Settings.full()
     profile_out = args.profile_out or args.out.with_name(f"{args.out.stem}_profile.txt")
-    result = _clean(run_all(settings, profile_out))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print()
-    print(render_table(result))
-    print(f"\nwrote {args.out} and {profile_out} in {result['meta']['total_runtime_s']:.0f} s")
+    result = _machine.json_ready(run_all(settings, profile_out))
+    _machine.write_result(result, args.out, render_table, also=profile_out)
     return 0
 
 

@@ -40,7 +40,7 @@ from dataclasses import asdict, dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Callable, Sequence  # noqa: E402
 
-import _machine  # noqa: F401  (first: one thread for every numerical library)
+import _machine  # (first: one thread for every numerical library)
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
@@ -777,16 +777,6 @@ def _json_default(value: object) -> object:
     raise TypeError(f"not JSON-serialisable: {value!r}")
 
 
-def _finite_or_none(value: object) -> object:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite_or_none(v) for v in value]
-    return value
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a smoke test")
@@ -806,12 +796,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     cfg = Config.smoke() if args.quick else Config.full()
     result = run_all(cfg)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(_finite_or_none(json.loads(json.dumps(result, default=_json_default))),
-                                   indent=2) + "\n")
-    print()
-    print(render_table(result))
-    print(f"\nwrote {args.out} in {result['meta']['total_runtime_s']:.0f} s")
+    _machine.write_result(result, args.out, render_table)
     return 0
 
 

@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 from ema_env.faults import FAULT_CLASSES, SEVERITY_UNITS
 
 from . import store
-from .generate import DATA_KINDS
+from .generate import DATA_KINDS, class_counts
 from .recipe import SHIFT_SPLIT, SPLITS, Recipe, parse_recipe
 
 __all__ = ["render_card", "episode_counts", "COUNTS_HEADING"]
@@ -37,13 +37,7 @@ def _unit(name: str) -> str:
 
 def episode_counts(root: str | Path) -> dict[str, dict[str, int]]:
     """Episodes per split and class name, read from the episodes tables of a generated dataset."""
-    counts: dict[str, dict[str, int]] = {}
-    for split in SPLITS:
-        names: list[str] = []
-        for path in sorted((Path(root) / "episodes" / f"split={split}").glob("part-*.parquet")):
-            names += pq.read_table(path, columns=["fault_class_name"]).column(0).to_pylist()
-        counts[split] = {c: names.count(c) for c in FAULT_CLASSES}
-    return counts
+    return {split: class_counts(root, split) for split in SPLITS}
 
 
 def _size_category(n: int) -> str:

@@ -47,14 +47,14 @@ from ema_env.envs.engine import Engine
 from ema_env.envs.fault_detection import fault_detection_config
 from ema_env.envs.layout import RES
 from ema_env.envs.scenario import Episode
-from ema_env.faults import FreeRun
+from ema_env.faults import FAULT_CLASSES, FreeRun
 from ema_env.kernel import CHANNELS
 from ema_env.sensors import MEASURED_CHANNELS
 
 from . import store
 from .recipe import SPLITS, Recipe, parse_recipe
 
-__all__ = ["ShardSpec", "plan_shards", "simulate_shard", "shard_files", "generate", "healthy_twin",
+__all__ = ["ShardSpec", "plan_shards", "simulate_shard", "shard_files", "generate", "healthy_twin", "class_counts",
            "DATA_KINDS", "GENERATION_FILE"]
 
 #: The Parquet files of a shard, by directory.
@@ -309,18 +309,19 @@ def _manifest(root: Path, recipe: Recipe, specs: Sequence[ShardSpec], generation
         "python": sys.version.split()[0], "generation_time_s": generation_time_s,
         "splits": {split: {"episodes": len(recipe.plan(split)),
                            "shards": sum(1 for s in specs if s.split == split),
-                           "class_counts": _class_counts(root, split)} for split in SPLITS},
+                           "class_counts": class_counts(root, split)} for split in SPLITS},
         "files": sorted(files, key=lambda f: f["path"]),
     }
 
 
-def _class_counts(root: Path, split: str) -> dict[str, int]:
+def class_counts(root: str | os.PathLike, split: str) -> dict[str, int]:
+    """Episodes of ``split`` per class name (every class of `FAULT_CLASSES`, in its order), read from the
+    episodes tables written in ``root``."""
     import pyarrow.parquet as pq
-    counts: dict[str, int] = {}
-    for path in sorted((root / "episodes" / f"split={split}").glob("part-*.parquet")):
-        for name in pq.read_table(path, columns=["fault_class_name"]).column(0).to_pylist():
-            counts[name] = counts.get(name, 0) + 1
-    return dict(sorted(counts.items()))
+    names: list[str] = []
+    for path in sorted((Path(root) / "episodes" / f"split={split}").glob("part-*.parquet")):
+        names += pq.read_table(path, columns=["fault_class_name"]).column(0).to_pylist()
+    return {c: names.count(c) for c in FAULT_CLASSES}
 
 
 # ---- execution ----
