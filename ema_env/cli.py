@@ -393,12 +393,10 @@ def _cmd_card(args: argparse.Namespace) -> int:
     return 0
 
 
+@_dataset_command
 def _cmd_verify(args: argparse.Namespace) -> int:
-    try:
-        from ema_env.data import store
-    except ImportError as exc:
-        print(f"ema-env verify: needs pyarrow: pip install 'ema-env[data]' ({exc})", file=sys.stderr)
-        return 1
+    from ema_env.data import store
+
     problems = store.verify(args.dir)
     if problems:
         for problem in problems:

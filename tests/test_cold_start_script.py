@@ -8,16 +8,15 @@ an empty cache directory, whatever the suite's own cache holds.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from conftest import import_script
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "cold_start.py"
@@ -39,18 +38,7 @@ def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, str]:
 @pytest.fixture(scope="module")
 def script() -> ModuleType:
     """The script as a module; its import sets the benchmarks' thread variables, undone here."""
-    saved_env, saved_path = dict(os.environ), list(sys.path)
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        spec = importlib.util.spec_from_file_location("cold_start_script", SCRIPT)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module                 # its dataclasses look their module up
-        spec.loader.exec_module(module)
-    finally:
-        os.environ.clear()
-        os.environ.update(saved_env)
-        sys.path[:] = saved_path
-    return module
+    return import_script(SCRIPT, "cold_start_script")
 
 
 def test_quick_run_measures_simulate_functional_cold_and_warm(quick_run: tuple[dict, str]) -> None:

@@ -7,16 +7,15 @@ about 10 s once the engine is compiled and cached (a cold numba cache adds its c
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from conftest import import_script
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "dataset_speed.py"
@@ -40,18 +39,7 @@ def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, str
 @pytest.fixture(scope="module")
 def script() -> ModuleType:
     """The script as a module; its import sets the benchmarks' thread variables, undone here."""
-    saved_env, saved_path = dict(os.environ), list(sys.path)
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        spec = importlib.util.spec_from_file_location("dataset_speed_script", SCRIPT)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module                 # its dataclasses look their module up
-        spec.loader.exec_module(module)
-    finally:
-        os.environ.clear()
-        os.environ.update(saved_env)
-        sys.path[:] = saved_path
-    return module
+    return import_script(SCRIPT, "dataset_speed_script")
 
 
 def test_meta_records_machine_recipe_and_definitions(quick_run: tuple[dict, Path, str]) -> None:
@@ -139,16 +127,7 @@ def test_table_renders(quick_run: tuple[dict, Path, str], script: ModuleType) ->
 
 
 def test_readme_sections_are_registered() -> None:
-    sys.path.insert(0, str(SCRIPT.parent))
-    saved_env = dict(os.environ)
-    try:
-        spec = importlib.util.spec_from_file_location("update_readme_script", SCRIPT.parent / "update_readme.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        os.environ.clear()
-        os.environ.update(saved_env)
-        sys.path.remove(str(SCRIPT.parent))
+    module = import_script(SCRIPT.parent / "update_readme.py", "update_readme_script")
     assert "dataset_speed" in module.SECTIONS
     for readme in module.READMES:
         text = readme.read_text()
