@@ -372,11 +372,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 @_dataset_command
 def _cmd_score(args: argparse.Namespace) -> int:
     import ema_env.data
-    from ema_env.scoring import score
+    from ema_env.scoring import fit_detector, score
     from ema_env.scoring.report import resolve_detector, write_report
 
-    detector = resolve_detector(args.detector)().fit(ema_env.data.load(args.dataset, split="train"),
-                                                      ema_env.data.load(args.dataset, split="val"))
+    detector = fit_detector(resolve_detector(args.detector)(), args.dataset)
     report = score(detector, ema_env.data.load(args.dataset, split=args.split), protocol=args.protocol)
     paths = write_report(report, args.out)
     print(f"{report['detector']} on {report['dataset']} ({args.split}): score {report['score']:.1f}; "

@@ -130,3 +130,58 @@ def test_bad_protocol_constants_are_refused(kwargs):
 def test_bad_detector_output_shapes_are_refused():
     with pytest.raises(ValueError, match="same length"):
         evaluate_episode(T, np.zeros(3, dtype=bool), np.zeros(3), 0, math.inf, P)
+
+
+def test_sample_rates_latest_class_true_class_probability_and_detectability_delay():
+    a = _alarm((2.0, 2.5), (4.2, 10.0))                  # 0.5 s before the onset, then from 4.2 s
+    cls = np.where(T < 5.0, 2, 1) * a                    # wrong class at first alarm, right one at the latest time
+    proba = np.zeros((T.size, 5))
+    proba[np.arange(T.size), cls] = 1.0
+    r = evaluate_episode(T, a, cls, 1, ONSET, P, detectable_from_s=4.1, proba=proba, severity=0.4,
+                         ambient_temperature_degc=12.0)
+    assert r.fault_samples == 600 and r.fault_alarm_samples == 580
+    assert r.healthy_samples == 400 and r.healthy_alarm_samples == 50
+    assert r.delay_s == pytest.approx(0.2) and r.delay_from_detectable_s == pytest.approx(0.1)
+    assert r.class_at_first_alarm == 2 and r.class_at_latest == 1
+    assert r.true_class_probability == pytest.approx(500 / 600)       # class 1 from 5.0 s on
+    # sample cost (as the environment's): 50 false-alarm samples, 20 missed, 80 wrong class, over 999 samples
+    assert r.cost_samples == 999
+    assert r.cost_sum == pytest.approx(50 * P.false_alarm_cost + 20 * P.missed_detection_cost
+                                       + 80 * P.wrong_isolation_cost)
+    report = aggregate([r, evaluate_episode(T, _alarm(), _cls(_alarm(), 0), 0, math.inf, P)], P, bootstrap=0)
+    assert report["detection_rate"] == pytest.approx(580 / 600)
+    assert report["missed_detection_rate"] == pytest.approx(20 / 600)
+    assert report["false_alarm_rate"] == pytest.approx(50 / 1400)
+    assert report["isolation_accuracy_at_first_alarm"] == 0.0 and report["isolation_accuracy_at_latest"] == 1.0
+    assert report["delay_from_detectable_median_s"] == pytest.approx(0.1)
+
+
+def test_average_precision_on_known_rankings():
+    from ema_env.scoring import average_precision
+    assert average_precision(np.array([3.0, 2.0, 1.0, 0.0]), np.array([1, 1, 0, 0], bool)) == pytest.approx(1.0)
+    # positives ranked 1st and 3rd: AP = (1/2)(1/1) + (1/2)(2/3)
+    assert average_precision(np.array([3.0, 2.0, 1.0, 0.0]), np.array([1, 0, 1, 0], bool)) == pytest.approx(5 / 6)
+    # a constant score is one threshold: AP = the share of positives
+    assert average_precision(np.zeros(8), np.arange(8) < 2) == pytest.approx(0.25)
+    assert math.isnan(average_precision(np.arange(3.0), np.zeros(3, bool)))
+
+
+def test_breakdowns_put_each_episode_in_its_bins_with_intervals():
+    results = []
+    for k in range(20):
+        c = 1 + k % 4
+        a = _alarm((ONSET + 0.01 * k, 10.0))
+        results.append(evaluate_episode(T, a, _cls(a, c), c, ONSET, P, episode_id=k,
+                                        detectable_from_s=ONSET + (0.01 if k < 10 else 1.0), severity=k / 20,
+                                        ambient_temperature_degc=-30.0 + 5.0 * k))
+    results += [evaluate_episode(T, _alarm(), _cls(_alarm(), 0), 0, math.inf, P, episode_id=99,
+                                 ambient_temperature_degc=60.0)]
+    bins = aggregate(results, P, bootstrap=200, seed=1)["bins"]
+    assert {k: v["episodes"] for k, v in bins["fault_class"].items()} == {"healthy": 1, "jam": 5, "wear": 5,
+                                                                          "cooling_loss": 5, "free_run": 5}
+    assert {k: v["episodes"] for k, v in bins["detectability"].items()} == {"within 50 ms": 10, "0.5 to 2 s": 10}
+    assert sum(v["episodes"] for v in bins["severity"].values()) == 20
+    assert sum(v["episodes"] for v in bins["ambient_temperature_degc"].values()) == 21
+    jam = bins["fault_class"]["jam"]
+    assert jam["event_recall"] == 1.0 and jam["score_ci95"][0] <= jam["score"] <= jam["score_ci95"][1]
+    assert math.isnan(bins["fault_class"]["healthy"]["score"])

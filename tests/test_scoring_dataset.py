@@ -90,7 +90,67 @@ def test_the_command_line_scores_a_registered_or_a_user_detector(mini_dataset, t
         recomputed = 100.0 * (sum(float(r["credit"]) for r in rows) - PROFILES["standard"].false_alarm_weight
                               * sum(int(r["false_alarms"]) for r in rows)) / len(faulty)
         assert recomputed == pytest.approx(report["score"])
-        assert "| score |" in (out / "report.md").read_text()
+        md = (out / "report.md").read_text()
+        assert "| score (95 % CI) |" in md and "![Detection delays](delays.png)" in md and (out / "delays.png").is_file()
     bad = subprocess.run([sys.executable, "-m", "ema_env", "score", "--detector", "bogus", "--dataset", str(root),
                           "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 1 and "unknown detector 'bogus'" in bad.stderr and "oracle" in bad.stderr
+
+
+class _PeeksAtTest(Never):
+    """Sets its threshold from the test split's labels: refused."""
+
+    name = "peeks-at-test"
+
+    def fit(self, train, val=None):
+        test = ema_env.data.load(train.root, split="test", verify=False)
+        self.threshold_ = float(test.episodes.column("fault_onset_s").to_numpy().mean())
+        return self
+
+
+class _ReturnsNothing(Never):
+    name = "returns-nothing"
+
+    def fit(self, train, val=None):
+        self.fitted_ = True
+
+
+def test_a_detector_that_reads_test_labels_while_fitting_is_refused(mini_dataset):
+    from ema_env.scoring import fit_detector
+    with pytest.warns(UserWarning, match="verify=False"), pytest.raises(ValueError, match="'peeks-at-test' opened "
+                                                                        "split.s. test while fitting"):
+        fit_detector(_PeeksAtTest(), mini_dataset[1])
+    with pytest.raises(ValueError, match="'returns-nothing': fit.. must return the detector"):
+        fit_detector(_ReturnsNothing(), mini_dataset[1])
+    assert fit_detector(Never(), mini_dataset[1]).name == "never"
+
+
+def test_random_alarms_at_the_train_fault_rate_scores_at_most_0_and_streams_as_it_detects(mini_dataset, train):
+    from detectors.sanity import Random
+    from ema_env.scoring import fit_detector
+    detector = fit_detector(Random(), mini_dataset[1])
+    faults = int((train.episodes.column("fault_class_id").to_numpy() > 0).sum())
+    hours = float(train.episodes.column("n_samples").to_numpy().sum()) * train.sample_period_s / 3600.0
+    assert detector.alarms_per_hour_ == pytest.approx(faults / hours)
+    report = score(detector, train, bootstrap=0)
+    assert report["score"] <= 0.0 and report["false_alarms"] > 0
+    assert abs(report["auc_pr"] - report["auc_pr_chance"]) < 0.05          # a random score ranks nothing
+    e = train.episode(int(train.episode_ids[1]))
+    batch = detector.detect({"time_s": e["time_s"], "X": e["X"], "channels": train.channels})
+    detector.reset(train.channels, train.sample_period_s)
+    stream = [detector.update(x) for x in e["X"]]
+    for k, out in enumerate(batch):
+        assert np.array_equal(out, np.array([s[k] for s in stream]))
+    assert 0.0 < batch[1].mean() < 0.5
+
+
+def test_report_has_the_sample_rates_auc_pr_bins_and_hashes(train):
+    report = score(Oracle(), train, bootstrap=100)
+    assert report["detection_rate"] == 1.0 and report["false_alarm_rate"] == 0.0
+    assert report["missed_detection_rate"] == 0.0 and report["mean_sample_cost"] == 0.0
+    assert report["auc_pr"] == pytest.approx(1.0) and 0.0 < report["auc_pr_chance"] < 1.0
+    assert report["isolation_accuracy_at_latest"] == 1.0 and report["true_class_probability_mean"] == 1.0
+    assert set(report["bins"]) == {"fault_class", "severity", "ambient_temperature_degc", "detectability"}
+    assert report["bins"]["fault_class"]["jam"]["score"] == pytest.approx(100.0)
+    assert len(report["manifest_sha256"]) == 64 and report["compute_time_per_sample_s"] > 0.0
+    assert report["sanity"] is True

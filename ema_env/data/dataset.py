@@ -7,7 +7,9 @@ labels are the ``class_id`` of each sample (0 healthy, else the episode's fault 
 
 from __future__ import annotations
 
+import hashlib
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
@@ -20,7 +22,22 @@ import pyarrow.parquet as pq
 from ema_env.data import store
 from ema_env.data.store import SPLITS, DatasetError
 
-__all__ = ["load", "FaultDataset"]
+__all__ = ["load", "FaultDataset", "record_opened_splits"]
+
+#: The open logs of `record_opened_splits`: every `FaultDataset` made appends (root, split) to each.
+_OPEN_LOGS: list[list[tuple[Path, str]]] = []
+
+
+@contextmanager
+def record_opened_splits() -> Iterator[list[tuple[Path, str]]]:
+    """A list that receives the (root, split) of every `FaultDataset` opened inside the ``with`` block (how
+    the scorer sees which splits a detector reads while it fits)."""
+    log: list[tuple[Path, str]] = []
+    _OPEN_LOGS.append(log)
+    try:
+        yield log
+    finally:
+        _OPEN_LOGS.remove(log)
 
 #: Columns of the samples files that are not measured channels.
 _SAMPLE_LABEL_COLUMNS = ("episode_id", "sample", "time_s", "class_id", "fault_active", "severity", "severity_si")
@@ -62,6 +79,8 @@ class FaultDataset:
         self.root = Path(root)
         self.split = split
         self.manifest = manifest
+        for log in _OPEN_LOGS:
+            log.append((self.root, split))
         self._files: dict[str, list[str]] = {kind: [] for kind in store.DATA_KINDS}
         for rec in store.manifest_files(manifest):
             where = store.split_of(rec.path)
@@ -104,6 +123,11 @@ class FaultDataset:
             elif these != names:
                 raise DatasetError(f"{relative}: channels {list(these)} differ from the split's {list(names)}")
         return names or ()
+
+    @property
+    def manifest_sha256(self) -> str:
+        """SHA-256 of the dataset's ``manifest.json`` (which holds every file's checksum): the dataset's hash."""
+        return hashlib.sha256((self.root / store.MANIFEST_NAME).read_bytes()).hexdigest()
 
     @property
     def true_channels(self) -> tuple[str, ...]:

@@ -2,8 +2,9 @@
 
 The agent's action is a class id (0: healthy). Each sample costs ``false_alarm_cost`` when a fault is
 reported before the onset (or in a healthy episode), ``missed_detection_cost`` when "healthy" is reported
-after it and ``wrong_isolation_cost`` when another fault class is; the reward is minus the mean cost over
-the step's samples. The episode ends only by truncation (or a blow-up of the plant).
+after it and ``wrong_isolation_cost`` when another fault class is (`diagnosis_cost`, the one definition
+that the scorer's sample cost also uses, `diagnosis_costs`); the reward is minus the mean cost over the
+step's samples. The episode ends only by truncation (or a blow-up of the plant).
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ from ema_env.jit import compiled, inlined
 from .layout import CFG, CNT, EP, arrays, packed
 from .passes import finish, sample_pass
 
-__all__ = ["TASK", "HOLDS_ACTION_TORQUE", "pack", "post"]
+__all__ = ["TASK", "HOLDS_ACTION_TORQUE", "DIAGNOSIS_COSTS", "pack", "post", "diagnosis_cost", "diagnosis_costs"]
+
+#: Default cost of one sample's diagnosis: a false alarm, a missed fault, a wrong fault class [-].
+DIAGNOSIS_COSTS = {"false_alarm_cost": 1.0, "missed_detection_cost": 1.0, "wrong_isolation_cost": 0.5}
 
 #: The action is a diagnosis, not a torque for the plant.
 HOLDS_ACTION_TORQUE = False
@@ -35,6 +39,26 @@ def pack(config) -> np.ndarray:
 
 
 @inlined
+def diagnosis_cost(diagnosis, target, false_alarm_cost, missed_detection_cost, wrong_isolation_cost):
+    """Cost of reporting class ``diagnosis`` for a sample whose true class is ``target`` (0: healthy)."""
+    if target == 0:
+        return 0.0 if diagnosis == 0 else false_alarm_cost
+    if diagnosis == target:
+        return 0.0
+    return missed_detection_cost if diagnosis == 0 else wrong_isolation_cost
+
+
+@compiled
+def diagnosis_costs(diagnosis, target, false_alarm_cost, missed_detection_cost, wrong_isolation_cost):
+    """`diagnosis_cost` of every sample: ``diagnosis`` and ``target`` (n,) int arrays → (n,) costs."""
+    out = np.empty(diagnosis.shape[0])
+    for k in range(diagnosis.shape[0]):
+        out[k] = diagnosis_cost(diagnosis[k], target[k], false_alarm_cost, missed_detection_cost,
+                                wrong_isolation_cost)
+    return out
+
+
+@inlined
 def diagnosis_reward(a, i):
     """Minus the mean cost of sub-env ``i``'s diagnosis over samples k0 … k0 + d − 1 of this step."""
     d = int(a.cfg[CFG.step_samples])
@@ -47,10 +71,8 @@ def diagnosis_reward(a, i):
     total = 0.0
     for j in range(d):
         target = cls if (k0 + j) * dt >= onset else 0
-        if target == 0:
-            total += 0.0 if diagnosis == 0 else t[TASK.false_alarm_cost]
-        elif diagnosis != target:
-            total += t[TASK.missed_detection_cost] if diagnosis == 0 else t[TASK.wrong_isolation_cost]
+        total += diagnosis_cost(diagnosis, target, t[TASK.false_alarm_cost], t[TASK.missed_detection_cost],
+                                t[TASK.wrong_isolation_cost])
     return -total / d
 
 

@@ -10,22 +10,26 @@ reports (``predicted_class``, 0 for healthy). Definitions (`Protocol` holds the 
 - **False alarms**: the alarm's time outside the fault (the whole of a healthy episode, the time before the
   onset of a faulty one), counted per run of consecutive alarmed samples as 1 + floor(its duration outside
   the fault / cooldown): a continuous alarm counts once per cooldown.
-- **Score**: 100 × (Σ credits − false-alarm weight × Σ false alarms) / number of faulty episodes, so that a
-  detector that never alarms scores 0 and one that alarms at every onset with the right class and never
-  before scores 100; alarming all the time scores far below 0.
+- **Samples**: the alarm's share of the samples after the onset and of those before it (the sample-level
+  rates of the Tennessee Eastman literature), and the sample cost of the reported classes, the fault-
+  detection environment's (`ema_env.envs.task_fd.diagnosis_cost`) over every sample but the last, whose
+  diagnosis the environment never judges.
+
+The score of a set of episodes is in `ema_env.scoring.metrics`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Sequence
 
 import numpy as np
 
+from ema_env.envs.task_fd import diagnosis_costs
+
 from .protocol import Protocol
 
-__all__ = ["EpisodeResult", "evaluate_episode", "aggregate"]
+__all__ = ["EpisodeResult", "evaluate_episode"]
 
 
 @dataclass(frozen=True)
@@ -38,10 +42,29 @@ class EpisodeResult:
     detectable_from_s: float
     first_alarm_s: float
     delay_s: float
+    """First alarm − onset [s]."""
+    delay_from_detectable_s: float
+    """First alarm − the time the fault became detectable (`detectable_from_s`) [s]."""
     class_at_first_alarm: int
+    class_at_latest: int
+    """Class reported at the latest useful time after the onset (or at the last sample, if earlier)."""
     credit: float
     false_alarms: int
     healthy_time_s: float
+    fault_samples: int
+    """Samples at or after the onset."""
+    fault_alarm_samples: int
+    healthy_samples: int
+    """Samples before the onset (all of a healthy episode's)."""
+    healthy_alarm_samples: int
+    true_class_probability: float
+    """Mean probability given to the true class over the samples after the onset (NaN if healthy)."""
+    cost_sum: float
+    """Sum of the sample costs of the reported classes (`ema_env.envs.task_fd.diagnosis_cost`)."""
+    cost_samples: int
+    """Samples in ``cost_sum``: all but the last."""
+    severity: float = math.nan
+    ambient_temperature_degc: float = math.nan
 
     @property
     def faulty(self) -> bool:
@@ -63,30 +86,36 @@ def _runs(alarm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def evaluate_episode(time_s: np.ndarray, alarm: np.ndarray, predicted_class: np.ndarray, true_class: int,
                      onset_s: float, protocol: Protocol, episode_id: int = 0,
-                     detectable_from_s: float = math.nan) -> EpisodeResult:
+                     detectable_from_s: float = math.nan, proba: np.ndarray | None = None,
+                     severity: float = math.nan, ambient_temperature_degc: float = math.nan) -> EpisodeResult:
     """Evaluate one episode: ``time_s`` (n,) increasing [s], ``alarm`` (n,) bool, ``predicted_class`` (n,) int,
-    its ``true_class`` (0: healthy) and fault ``onset_s`` (inf or NaN for a healthy episode)."""
+    its ``true_class`` (0: healthy) and fault ``onset_s`` (inf or NaN for a healthy episode); ``proba``
+    (n, classes), if given, for the probability of the true class."""
     time_s = np.asarray(time_s, dtype=float)
     alarm = np.asarray(alarm, dtype=bool)
-    predicted_class = np.asarray(predicted_class)
+    predicted_class = np.asarray(predicted_class).astype(np.int64)
     if not (time_s.ndim == 1 and alarm.shape == time_s.shape and predicted_class.shape == time_s.shape):
         raise ValueError(f"time_s, alarm and predicted_class must be 1-D of the same length, got shapes "
                          f"{time_s.shape}, {alarm.shape}, {predicted_class.shape}")
-    faulty = int(true_class) != 0
+    true_class = int(true_class)
+    faulty = true_class != 0
     onset = float(onset_s) if faulty else math.inf
     if faulty and not math.isfinite(onset):
         raise ValueError(f"a faulty episode (true_class {true_class}) needs a finite onset_s, got {onset_s!r}")
-    dt = float(np.median(np.diff(time_s))) if time_s.size > 1 else 0.0
-    end_s = time_s[-1] + dt if time_s.size else 0.0
+    n = time_s.size
+    dt = float(np.median(np.diff(time_s))) if n > 1 else 0.0
+    end_s = time_s[-1] + dt if n else 0.0
     starts, ends = _runs(alarm)
     false_alarms = 0
     for a, b in zip(starts, ends, strict=True):
-        t0, t1 = time_s[a], (time_s[b] if b < time_s.size else end_s)
+        t0, t1 = time_s[a], (time_s[b] if b < n else end_s)
         outside = min(t1, onset) - t0
         if outside > 0.0:
             false_alarms += 1 + int(outside // protocol.cooldown_s)
+    after_onset = time_s >= onset
     first_alarm = delay = math.nan
-    cls_first, credit = 0, 0.0
+    cls_first = cls_latest = 0
+    credit, p_true = 0.0, math.nan
     if faulty:
         after = starts[time_s[starts] >= onset]
         if after.size:
@@ -94,60 +123,21 @@ def evaluate_episode(time_s: np.ndarray, alarm: np.ndarray, predicted_class: np.
             first_alarm = float(time_s[k])
             delay = first_alarm - onset
             cls_first = int(predicted_class[k])
-            credit = protocol.credit(delay, cls_first == int(true_class))
-    healthy_time = (min(onset, end_s) - time_s[0]) if time_s.size else 0.0
-    return EpisodeResult(int(episode_id), int(true_class), onset if faulty else math.nan, float(detectable_from_s),
-                         first_alarm, delay, cls_first, credit, false_alarms, max(healthy_time, 0.0))
-
-
-def _score(results: Sequence[EpisodeResult], protocol: Protocol) -> float:
-    n_faulty = sum(r.faulty for r in results)
-    if n_faulty == 0:
-        return math.nan
-    credits = sum(r.credit for r in results)
-    false_alarms = sum(r.false_alarms for r in results)
-    return 100.0 * (credits - protocol.false_alarm_weight * false_alarms) / n_faulty
-
-
-def aggregate(results: Sequence[EpisodeResult], protocol: Protocol, n_classes: int, bootstrap: int = 1000,
-              seed: int = 0) -> dict:
-    """The score and the metrics always reported with it, for a set of episodes, with percentile bootstrap
-    confidence intervals (95 %, over episodes, seeded) of the score.
-
-    Delays are over detected faults (median, p90) and censored (a miss counts as ``latest_s``); false alarms
-    per hour of healthy operation (healthy episodes and the time before each onset); isolation accuracy at
-    first alarm over detected faults; the confusion matrix (true class × class at first alarm, 0 = missed).
-    """
-    faulty = [r for r in results if r.faulty]
-    in_time = [r.detected and r.delay_s <= protocol.latest_s for r in faulty]
-    detected = [r for r, ok in zip(faulty, in_time, strict=True) if ok]
-    delays = np.array([r.delay_s for r in detected])
-    censored = np.array([min(r.delay_s, protocol.latest_s) if r.detected else protocol.latest_s for r in faulty])
-    healthy_h = sum(r.healthy_time_s for r in results) / 3600.0
-    confusion = np.zeros((n_classes, n_classes), dtype=int)
-    for r, ok in zip(faulty, in_time, strict=True):
-        confusion[r.true_class, r.class_at_first_alarm if ok else 0] += 1
-    healthy = [r for r in results if not r.faulty]
-    report = {
-        "protocol": asdict(protocol),
-        "episodes": len(results), "faulty_episodes": len(faulty), "healthy_episodes": len(healthy),
-        "score": _score(results, protocol),
-        "event_recall": len(detected) / len(faulty) if faulty else math.nan,
-        "false_alarms": int(sum(r.false_alarms for r in results)),
-        "false_alarms_per_hour": sum(r.false_alarms for r in results) / healthy_h if healthy_h > 0 else math.nan,
-        "healthy_episodes_with_alarm": (sum(r.false_alarms > 0 for r in healthy) / len(healthy)) if healthy
-        else math.nan,
-        "delay_median_s": float(np.median(delays)) if delays.size else math.nan,
-        "delay_p90_s": float(np.percentile(delays, 90)) if delays.size else math.nan,
-        "delay_censored_mean_s": float(censored.mean()) if censored.size else math.nan,
-        "isolation_accuracy_at_first_alarm": (sum(r.class_at_first_alarm == r.true_class for r in detected)
-                                              / len(detected)) if detected else math.nan,
-        "confusion_at_first_alarm": confusion.tolist(),
-    }
-    if bootstrap and faulty:
-        rng = np.random.default_rng(seed)
-        n = len(results)
-        samples = [_score([results[i] for i in rng.integers(0, n, n)], protocol) for _ in range(bootstrap)]
-        samples = [s for s in samples if not math.isnan(s)]
-        report["score_ci95"] = [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))]
-    return report
+            credit = protocol.credit(delay, cls_first == true_class)
+        if n:
+            cls_latest = int(predicted_class[min(int(np.searchsorted(time_s, onset + protocol.latest_s)), n - 1)])
+        if proba is not None and after_onset.any():
+            p_true = float(np.mean(np.asarray(proba)[after_onset, true_class]))
+    target = np.where(after_onset, true_class, 0).astype(np.int64)
+    costs = diagnosis_costs(predicted_class[:-1], target[:-1], protocol.false_alarm_cost,
+                            protocol.missed_detection_cost, protocol.wrong_isolation_cost) if n > 1 else np.zeros(0)
+    healthy_time = (min(onset, end_s) - time_s[0]) if n else 0.0
+    return EpisodeResult(
+        episode_id=int(episode_id), true_class=true_class, onset_s=onset if faulty else math.nan,
+        detectable_from_s=float(detectable_from_s), first_alarm_s=first_alarm, delay_s=delay,
+        delay_from_detectable_s=first_alarm - float(detectable_from_s), class_at_first_alarm=cls_first,
+        class_at_latest=cls_latest, credit=credit, false_alarms=false_alarms, healthy_time_s=max(healthy_time, 0.0),
+        fault_samples=int(after_onset.sum()), fault_alarm_samples=int((alarm & after_onset).sum()),
+        healthy_samples=int((~after_onset).sum()), healthy_alarm_samples=int((alarm & ~after_onset).sum()),
+        true_class_probability=p_true, cost_sum=float(costs.sum()), cost_samples=int(costs.size),
+        severity=float(severity), ambient_temperature_degc=float(ambient_temperature_degc))

@@ -5,12 +5,18 @@ The primary score is event-level and delay-aware (`ema_env.scoring.events`): eac
 credit for its first correct alarm after the onset, 1 within ``grace_s``, decaying linearly to 0 at
 ``latest_s`` after the onset, times ``isolation_factor`` when the class at the first alarm is wrong; every
 false alarm costs ``false_alarm_weight``. Two further profiles weight false alarms or misses more.
+
+The sample-level cost (``false_alarm_cost``, ``missed_detection_cost``, ``wrong_isolation_cost``) is the
+fault-detection environment's reward, with its defaults (`ema_env.envs.task_fd.DIAGNOSIS_COSTS`): one
+definition, `ema_env.envs.task_fd.diagnosis_cost`, serves the environment and the scorer.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from ema_env.envs.task_fd import DIAGNOSIS_COSTS
 
 __all__ = ["Protocol", "PROFILES", "PROTOCOL_VERSION"]
 
@@ -34,10 +40,16 @@ class Protocol:
     """Cost of one false alarm, in units of one fault's full credit."""
     cooldown_s: float = 1.0
     """A continuous false alarm counts once per this much time."""
+    false_alarm_cost: float = DIAGNOSIS_COSTS["false_alarm_cost"]
+    """Sample cost of reporting a fault while there is none (as the environment's reward)."""
+    missed_detection_cost: float = DIAGNOSIS_COSTS["missed_detection_cost"]
+    """Sample cost of reporting healthy after the onset."""
+    wrong_isolation_cost: float = DIAGNOSIS_COSTS["wrong_isolation_cost"]
+    """Sample cost of reporting another fault class after the onset."""
     version: str = PROTOCOL_VERSION
 
     def __post_init__(self) -> None:
-        for name in ("grace_s", "latest_s", "isolation_factor", "false_alarm_weight", "cooldown_s"):
+        for name in ("grace_s", "latest_s", "isolation_factor", "false_alarm_weight", "cooldown_s", *DIAGNOSIS_COSTS):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"Protocol.{name} must be a finite number, got {value!r}")
@@ -48,6 +60,9 @@ class Protocol:
         if self.false_alarm_weight <= 0.0 or self.cooldown_s <= 0.0:
             raise ValueError("Protocol.false_alarm_weight and cooldown_s must be > 0, got "
                              f"{self.false_alarm_weight!r}, {self.cooldown_s!r}")
+        for name in DIAGNOSIS_COSTS:
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"Protocol.{name} must be >= 0, got {getattr(self, name)!r}")
 
     def credit(self, delay_s: float, correct_class: bool) -> float:
         """Credit of a first alarm ``delay_s`` after the onset [-]: 1 within the grace time, then linear to
