@@ -2,7 +2,7 @@
 the same output rate in the same run; bytes on disk per simulated second and peak memory.
 
 Generation is ``ema_env.data.generate.generate(recipe, out_dir, workers=w, progress=False)`` on the recipe
-``datasets/ema-fdi-v0.toml`` shrunk with ``recipe.with_episodes(k)`` (at most k episodes per split), into
+``ema_env/data/recipes/ema-fdi-v0.toml`` shrunk with ``recipe.with_episodes(k)`` (at most k episodes per split), into
 a fresh temporary directory per run, at two sizes (k and 2k episodes per split) and 1 and 2 workers.
 Every faulty episode is also simulated as its healthy twin (same duration) for the detectability labels,
 so the simulated time of a run is the episodes' duration plus the faulty episodes' duration again;
@@ -93,7 +93,7 @@ from ema_env.data.recipe import SPLITS, Recipe, load_recipe  # noqa: E402
 from ema_env.faults import FAULT_CLASSES  # noqa: E402
 
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "dataset_speed.json"
-RECIPE_PATH = ROOT / "datasets" / "ema-fdi-v0.toml"
+RECIPE_PATH = ROOT / "ema_env" / "data" / "recipes" / "ema-fdi-v0.toml"
 
 #: Targets: generation per core over `simulate_batch` (simulated seconds per wall second); wall time per
 #: episode at 2k episodes per split over that at k; peak resident set [bytes].
@@ -400,7 +400,10 @@ def breakdown(stats: dict[_Key, Any]) -> dict[str, Any]:
     writes = _matches(stats, "ema_env/data/store.py", "atomic_write")
     hashing = [k for k in stats if k[0] == "~" and ("sha256" in k[2] or "hexdigest" in k[2])]
     parts["checksums"] = _called_from(stats, hashing, writes)
-    parts["disk_writes"] = max(0.0, sum(stats[k][3] for k in writes) - parts["checksums"])
+    manifest = _matches(stats, "ema_env/data/generate.py", "_manifest") + _matches(stats, "ema_env/data/store.py",
+                                                                                  "write_manifest")
+    in_manifest = _called_from(stats, writes, manifest)           # counted in the manifest's part already
+    parts["disk_writes"] = max(0.0, sum(stats[k][3] for k in writes) - parts["checksums"] - in_manifest)
     other = total - sum(parts.values())
     return {"total_s": total, "parts_s": parts, "other_s": other,
             "shares": {k: (v / total if total > 0 else None) for k, v in {**parts, "other": other}.items()}}
