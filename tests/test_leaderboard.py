@@ -14,7 +14,7 @@ from ema_env.scoring.leaderboard import discrimination_checks
 
 def _row(detector, split, score, sanity=False, jam_delay=math.nan):
     return {"detector": detector, "split": split, "score": score, "sanity": sanity,
-            "full_jam_delay_median_s": jam_delay}
+            "full_jam_delay_median_s": jam_delay + 0.2, "full_jam_delay_from_detectable_median_s": jam_delay}
 
 
 def _rows(residual_shift=40.0, cusum_test=60.0, best_jam_delay=0.02):

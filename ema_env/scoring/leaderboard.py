@@ -35,14 +35,18 @@ SCORED_SPLITS = ("test", "test_shift")
 
 
 def _full_jams(report: dict, dataset: Any) -> dict[str, float]:
-    """Recall and median delay over the split's full jams (`ema_env.faults.jam_envelope`'s ``full`` kind)."""
+    """Recall and median delays (from the onset and from ``detectable_from_s``) over the split's full jams
+    (`ema_env.faults.jam_envelope`'s ``full`` kind)."""
     table = dataset.episodes
     kinds = dict(zip(table.column("episode_id").to_pylist(), table.column("jam_kind").to_pylist(), strict=True))
     latest = report["protocol"]["latest_s"]
     full = [r for r in report["episodes_results"] if kinds.get(r["episode_id"]) == "full"]
-    delays = [r["delay_s"] for r in full if math.isfinite(r["delay_s"]) and r["delay_s"] <= latest]
-    return {"full_jams": len(full), "full_jam_recall": len(delays) / len(full) if full else math.nan,
-            "full_jam_delay_median_s": float(np.median(delays)) if delays else math.nan}
+    found = [r for r in full if math.isfinite(r["delay_s"]) and r["delay_s"] <= latest]
+    from_detectable = [r["delay_from_detectable_s"] for r in found if math.isfinite(r["delay_from_detectable_s"])]
+    return {"full_jams": len(full), "full_jam_recall": len(found) / len(full) if full else math.nan,
+            "full_jam_delay_median_s": float(np.median([r["delay_s"] for r in found])) if found else math.nan,
+            "full_jam_delay_from_detectable_median_s": float(np.median(from_detectable)) if from_detectable
+            else math.nan}
 
 
 def _row(name: str, detector: Any, report: dict, dataset: Any, fit_s: float) -> dict:
@@ -105,8 +109,10 @@ def run_leaderboard(root: str | Path, detectors: Sequence[str] = BASELINES, spli
 
 def discrimination_checks(rows: Sequence[dict], fast_jam_s: float = 0.1) -> dict[str, dict]:
     """Whether the leaderboard discriminates: oracle 100 and never 0, always and random at most 0, the best
-    competitor detects full jams within ``fast_jam_s`` [s] (median), no competitor is perfect, and every
-    competitor scores lower on ``test_shift`` than on ``test``. Each check: ``passed`` and what was seen."""
+    competitor detects full jams within ``fast_jam_s`` [s] (median, from the time each jam became
+    detectable: a full jam at standstill has no signature until the command moves again), no competitor is
+    perfect, and every competitor scores lower on ``test_shift`` than on ``test``. Each check: ``passed``
+    and what was seen."""
     by = {(r["detector"], r["split"]): r for r in rows}
     splits = sorted({r["split"] for r in rows})
     competitors = sorted({r["detector"] for r in rows if not r["sanity"]})
@@ -122,9 +128,10 @@ def discrimination_checks(rows: Sequence[dict], fast_jam_s: float = 0.1) -> dict
             check(f"{name}_bound", all(ok(v) for v in seen.values()), seen)
     if competitors and "test" in splits:
         best = max(competitors, key=lambda d: by[(d, "test")]["score"])
-        delay = by[(best, "test")]["full_jam_delay_median_s"]
+        delay = by[(best, "test")]["full_jam_delay_from_detectable_median_s"]
         check("best_detects_full_jams_fast", math.isfinite(delay) and delay <= fast_jam_s,
-              {"detector": best, "full_jam_delay_median_s": delay, "bound_s": fast_jam_s})
+              {"detector": best, "full_jam_delay_from_detectable_median_s": delay,
+               "full_jam_delay_median_s": by[(best, "test")]["full_jam_delay_median_s"], "bound_s": fast_jam_s})
         check("none_perfect", all(by[(d, s)]["score"] < 99.5 for d in competitors for s in splits if (d, s) in by),
               {d: by[(d, "test")]["score"] for d in competitors})
         if "test_shift" in splits:
@@ -152,14 +159,15 @@ def leaderboard_markdown(board: dict) -> str:
         rows.sort(key=lambda r: (r["sanity"], -r["score"]))
         lines += [f"**{split}**", "",
                   "| detector | score (95 % CI) | event recall | false alarms / h | delay median [s] | "
-                  "full-jam delay median [ms] | isolation at first alarm | AUC-PR | µs / sample |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "full-jam delay median from onset / detectable [ms] | isolation at first alarm | AUC-PR | "
+                  "µs / sample |", "|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             name = f"*{r['detector']}*" if r["sanity"] else f"**{r['detector']}**"
             lo, hi = r["score_ci95"]
             lines.append(f"| {name} | {r['score']:.1f} ({_f(lo, 1)} to {_f(hi, 1)}) | {_f(r['event_recall'])} | "
                          f"{_f(r['false_alarms_per_hour'], 1)} | {_f(r['delay_median_s'], 3)} | "
-                         f"{_f(1e3 * r['full_jam_delay_median_s'], 0)} | "
+                         f"{_f(1e3 * r['full_jam_delay_median_s'], 0)} / "
+                         f"{_f(1e3 * r['full_jam_delay_from_detectable_median_s'], 0)} | "
                          f"{_f(r['isolation_accuracy_at_first_alarm'])} | {_f(r['auc_pr'])} | "
                          f"{_f(1e6 * r['compute_time_per_sample_s'], 2)} |")
         lines.append("")
