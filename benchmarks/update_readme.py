@@ -1,8 +1,8 @@
-"""Write the speed tables of the top-level README and of benchmarks/README.md from the benchmarks' JSON
+"""Write the speed and leaderboard tables of the top-level README and of benchmarks/README.md from the benchmarks' JSON
 results.
 
-Run after ``benchmarks/kernel_speed.py``, ``benchmarks/env_speed.py``, ``benchmarks/cold_start.py`` and
-``benchmarks/dataset_speed.py``; it replaces what stands between the ``<!-- NAME:start -->`` and
+Run after ``benchmarks/kernel_speed.py``, ``benchmarks/env_speed.py``, ``benchmarks/cold_start.py``,
+``benchmarks/dataset_speed.py`` and ``benchmarks/leaderboard.py``; it replaces what stands between the ``<!-- NAME:start -->`` and
 ``<!-- NAME:end -->`` markers of both files with the table each script renders from its own result file,
 so the README quotes only measured numbers.
 A section whose result file does not exist yet is left as it is (with a note on stdout).
@@ -26,12 +26,14 @@ import cold_start  # noqa: E402
 import dataset_speed  # noqa: E402
 import env_speed  # noqa: E402
 import kernel_speed  # noqa: E402
+import leaderboard  # noqa: E402
 
 SECTIONS = {
     "kernel_speed": (ROOT / "benchmarks" / "results" / "kernel_speed.json", kernel_speed.render_table),
     "env_speed": (ROOT / "benchmarks" / "results" / "env_speed.json", env_speed.render_table),
     "cold_start": (ROOT / "benchmarks" / "results" / "cold_start.json", cold_start.render_table),
     "dataset_speed": (ROOT / "benchmarks" / "results" / "dataset_speed.json", dataset_speed.render_table),
+    "leaderboard": (leaderboard.RESULT, leaderboard.render_table),
 }
 
 

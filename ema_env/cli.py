@@ -1,8 +1,11 @@
-"""Command-line interface: ``ema-env reproduce | simulate | info | generate | verify | card | export-minari``
-(also ``python -m ema_env``).
+"""Command-line interface: ``ema-env quickstart | reproduce | simulate | info | generate | verify | card | score |
+export-minari`` (also ``python -m ema_env``).
 
-* ``reproduce --out DIR [--no-figures]``: the paper's Figs. 15-18 (`ema_env.reproduce`), PNG figures and
-  ``DIR/figures.json``, and a short table of the key metrics.
+* ``quickstart --out DIR [--workers N]``: generate ``ema-fdi-mini``, fit and score every baseline detector
+  on its test and test_shift splits, and write ``DIR/report.md`` with the leaderboard, its figures and
+  one report per detector and split (`ema_env.scoring.leaderboard`).
+* ``reproduce --out DIR [--no-figures]``: the physics check: the paper's Figs. 15-18 (`ema_env.reproduce`),
+  PNG figures and ``DIR/figures.json``, and a short table of the key metrics.
 * ``simulate --level L --duration-s T --step-m A --step-time-s T0 --load-n F --load-time-s T1
   [--jam-n F --jam-onset-s T] --out FILE.csv|FILE.npz``: one step + load scenario, all channels written.
 * ``info``: version, model levels, the parameters of `EMAParams.paper` with their units, the channels.
@@ -119,10 +122,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ema-env", description="Flight-control EMA simulator (Fu, Maré & Fu "
                                      "2016): reproduce the paper's figures, run a scenario, show the model.")
     sub = parser.add_subparsers(dest="command",
-                                metavar="{reproduce,simulate,info,generate,verify,card,score,export-minari}")
+                                metavar="{quickstart,reproduce,simulate,info,generate,verify,card,score,"
+                                        "export-minari}")
     sub.required = True
 
-    rep = sub.add_parser("reproduce", help="reproduce the paper's Figs. 15-18 (figures and figures.json)")
+    qs = sub.add_parser("quickstart", help="generate ema-fdi-mini, fit and score the baseline detectors, write "
+                        "DIR/report.md")
+    qs.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    qs.add_argument("--workers", type=_positive_int, default=None,
+                    help="worker processes for the dataset (default: the number of cores)")
+
+    rep = sub.add_parser("reproduce", help="the physics check: the paper's Figs. 15-18 (figures and figures.json)")
     rep.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     rep.add_argument("--no-figures", action="store_true", help="metrics only (no matplotlib needed)")
 
@@ -149,7 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("info", help="version, model levels, parameters with units, channels")
 
     gen = sub.add_parser("generate", help="generate (or resume) a labelled fault dataset from a recipe")
-    gen.add_argument("recipe", type=Path, metavar="RECIPE", help="recipe file, e.g. datasets/ema-fdi-v0.toml")
+    gen.add_argument("recipe", metavar="RECIPE",
+                     help="a built-in recipe's name (ema-fdi-mini, ema-fdi-v0) or a recipe file")
     gen.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     gen.add_argument("--workers", type=_positive_int, default=None,
                      help="local worker processes (default: the number of cores)")
@@ -356,13 +367,14 @@ def _dataset_command(command: Callable[[argparse.Namespace], int]) -> Callable[[
 @_dataset_command
 def _cmd_generate(args: argparse.Namespace) -> int:
     from ema_env.data.generate import generate
-    from ema_env.data.recipe import load_recipe
+    from ema_env.data.recipe import load_recipe, recipe_path
 
-    recipe = load_recipe(args.recipe)
+    path = recipe_path(args.recipe)
+    recipe = load_recipe(path)
     if args.episodes is not None:
         recipe = recipe.with_episodes(args.episodes)
     manifest = generate(recipe, args.out, workers=args.workers, scheduler=args.scheduler, overwrite=args.overwrite,
-                        progress=not args.no_progress, recipe_text=args.recipe.read_text())
+                        progress=not args.no_progress, recipe_text=path.read_text())
     episodes = sum(split["episodes"] for split in manifest["splits"].values())
     print(f"{args.out}: {manifest['name']}, {episodes} episodes, {len(manifest['files'])} files "
           f"(recipe {manifest['recipe_hash'][:12]}); check it with 'ema-env verify {args.out}'")
@@ -380,6 +392,44 @@ def _cmd_score(args: argparse.Namespace) -> int:
     paths = write_report(report, args.out)
     print(f"{report['detector']} on {report['dataset']} ({args.split}): score {report['score']:.1f}; "
           f"report in {paths['md']}")
+    return 0
+
+
+@_dataset_command
+def _cmd_quickstart(args: argparse.Namespace) -> int:
+    import importlib.util
+    import json
+
+    from ema_env.data.generate import generate
+    from ema_env.data.recipe import load_recipe, recipe_path
+    from ema_env.scoring.leaderboard import BASELINES, leaderboard_markdown, run_leaderboard, write_leaderboard_figures
+
+    path = recipe_path("ema-fdi-mini")
+    root = args.out / "ema-fdi-mini"
+    print(f"1/3 generating ema-fdi-mini into {root}")
+    generate(load_recipe(path), root, workers=args.workers, progress=False, recipe_text=path.read_text())
+    detectors = [d for d in BASELINES if d != "features" or importlib.util.find_spec("sklearn") is not None]
+    skipped = [d for d in BASELINES if d not in detectors]
+    print(f"2/3 fitting on train (thresholds from val) and scoring on test and test_shift: {', '.join(detectors)}")
+    board = run_leaderboard(root, detectors, reports_dir=args.out / "reports",
+                            progress=lambda line: print("   " + line))
+    (args.out / "leaderboard.json").write_text(json.dumps(board, indent=2, default=float) + "\n")
+    lines = ["# ema-env quickstart: the baseline detectors on ema-fdi-mini", "",
+             "ema-fdi-mini is the 30-episode smoke-test dataset: the intervals are wide. The leaderboard on "
+             "ema-fdi-v0 is `benchmarks/leaderboard.py`.", "", leaderboard_markdown(board)]
+    if skipped:
+        lines += [f"Not run (scikit-learn missing: pip install 'ema-env[ml]'): {', '.join(skipped)}.", ""]
+    try:
+        figures = write_leaderboard_figures(board, args.out)
+        lines += [f"![Scores]({figures['scores'].name})", "", f"![Recall per fault class]({figures['recall'].name})",
+                  ""]
+    except ImportError:
+        lines += ["(Figures need matplotlib: pip install 'ema-env[plot]'.)", ""]
+    lines += ["One report per detector and split, with its figures: "
+              + ", ".join(f"[{r['detector']} {r['split']}](reports/{r['detector']}/{r['split']}/report.md)"
+                          for r in board["rows"]), ""]
+    (args.out / "report.md").write_text("\n".join(lines))
+    print(f"3/3 wrote {args.out / 'report.md'}")
     return 0
 
 
@@ -441,8 +491,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse reports errors (status 2) and --help (status 0) this way
         return int(exc.code) if isinstance(exc.code, int) else 2
-    handlers = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "info": _cmd_info,
-                "generate": _cmd_generate, "verify": _cmd_verify, "card": _cmd_card, "score": _cmd_score,
+    handlers = {"quickstart": _cmd_quickstart, "reproduce": _cmd_reproduce, "simulate": _cmd_simulate,
+                "info": _cmd_info, "generate": _cmd_generate, "verify": _cmd_verify, "card": _cmd_card,
+                "score": _cmd_score,
                 "export-minari": _cmd_export_minari}
     try:
         return handlers[args.command](args)

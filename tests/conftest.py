@@ -8,12 +8,12 @@ from types import ModuleType
 
 import pytest
 
-MINI = Path(__file__).resolve().parent.parent / "datasets" / "ema-fdi-mini.toml"
+MINI = Path(__file__).resolve().parent.parent / "ema_env" / "data" / "recipes" / "ema-fdi-mini.toml"
 
 
 @pytest.fixture(scope="session")
 def mini_dataset(tmp_path_factory) -> tuple:
-    """``datasets/ema-fdi-mini.toml`` generated once for the session (1 worker): (recipe, root)."""
+    """``ema_env/data/recipes/ema-fdi-mini.toml`` generated once for the session (1 worker): (recipe, root)."""
     pytest.importorskip("pyarrow")
     from ema_env.data.generate import generate
     from ema_env.data.recipe import load_recipe

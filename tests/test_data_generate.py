@@ -25,7 +25,7 @@ from ema_env.data.generate import generate, plan_shards
 from ema_env.data.recipe import SPLITS, load_recipe
 
 ROOT = Path(__file__).resolve().parent.parent
-MINI = ROOT / "datasets" / "ema-fdi-mini.toml"
+MINI = ROOT / "ema_env" / "data" / "recipes" / "ema-fdi-mini.toml"
 
 
 def _checksums(root: Path) -> dict[str, str]:
@@ -250,7 +250,7 @@ def test_the_committed_cards_counts_match_the_data(mini):
     for split in SPLITS:
         assert committed[split] == {**data[split], "all": sum(data[split].values())}
     assert _card_counts(render_card(root)) == committed
-    v0 = load_recipe(ROOT / "datasets" / "ema-fdi-v0.toml")
+    v0 = load_recipe(ROOT / "ema_env" / "data" / "recipes" / "ema-fdi-v0.toml")
     card = (ROOT / "datasets" / "ema-fdi-v0.md").read_text()
     assert v0.hash in card
     for split, row in _card_counts(card).items():

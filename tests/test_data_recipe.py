@@ -17,7 +17,7 @@ from ema_env.faults import FAULT_CLASSES, Wear
 from ema_env.params import EMAParams
 from ema_env.sensors import MEASURED_CHANNELS
 
-DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+DATASETS = Path(__file__).resolve().parents[1] / "ema_env" / "data" / "recipes"
 MINI = DATASETS / "ema-fdi-mini.toml"
 V0 = DATASETS / "ema-fdi-v0.toml"
 PARAMS = EMAParams.paper()

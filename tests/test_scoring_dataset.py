@@ -91,7 +91,8 @@ def test_the_command_line_scores_a_registered_or_a_user_detector(mini_dataset, t
                               * sum(int(r["false_alarms"]) for r in rows)) / len(faulty)
         assert recomputed == pytest.approx(report["score"])
         md = (out / "report.md").read_text()
-        assert "| score (95 % CI) |" in md and "![Detection delays](delays.png)" in md and (out / "delays.png").is_file()
+        assert "| score (95 % CI) |" in md and "![Detection delays](delays.png)" in md
+        assert (out / "delays.png").is_file()
     bad = subprocess.run([sys.executable, "-m", "ema_env", "score", "--detector", "bogus", "--dataset", str(root),
                           "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 1 and "unknown detector 'bogus'" in bad.stderr and "oracle" in bad.stderr
@@ -154,3 +155,25 @@ def test_report_has_the_sample_rates_auc_pr_bins_and_hashes(train):
     assert report["bins"]["fault_class"]["jam"]["score"] == pytest.approx(100.0)
     assert len(report["manifest_sha256"]) == 64 and report["compute_time_per_sample_s"] > 0.0
     assert report["sanity"] is True
+
+
+def test_the_documented_user_detector_runs_through_the_command_line(mini_dataset, tmp_path):
+    import json
+    import os
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "detectors" / "README.md").read_text()
+    code = re.search(r"A complete detector.*?```python\n(.*?)```", doc, re.S).group(1)
+    (tmp_path / "my_detector.py").write_text(code)
+    out = tmp_path / "mine"
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-m", "ema_env", "score", "--detector", "my_detector:TrackingError",
+                           "--dataset", str(mini_dataset[1]), "--split", "test", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0, done.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["detector"] == "tracking-error" and report["episodes"] == 5
+    assert report["score"] > 0.0 and report["event_recall"] > 0.0          # it finds some faults

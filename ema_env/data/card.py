@@ -141,7 +141,7 @@ def render_card(root: str | Path) -> str:
     out += [f"# {recipe.name}", "", recipe.description, "",
             "| | |", "|---|---|",
             f"| simulator | ema-env {manifest['ema_env_version']} (`ema_env/FaultDetection-v0`, full model level) |",
-            f"| recipe | `datasets/{recipe.name}.toml`, hash `{recipe.hash}` |",
+            f"| recipe | `ema_env/data/recipes/{recipe.name}.toml`, hash `{recipe.hash}` |",
             f"| root seed | {recipe.root_seed} |",
             f"| episodes | {sum(sum(c.values()) for c in counts.values())} of {recipe.duration_s:g} s, "
             f"{rate_hz:g} Hz ({round(recipe.duration_s * rate_hz) + 1} samples each) |",
@@ -153,7 +153,7 @@ def render_card(root: str | Path) -> str:
             f"| versions | Python {manifest['python']}, " + ", ".join(f"{k} {v}" for k, v in
                                                                    manifest["versions"].items() if v) + " |",
             "", "Regenerate it, bit for bit, and check it:", "", "```bash",
-            f"ema-env generate datasets/{recipe.name}.toml --out {recipe.name}", f"ema-env verify {recipe.name}",
+            f"ema-env generate {recipe.name} --out {recipe.name}", f"ema-env verify {recipe.name}",
             "```", ""]
     out += ["## Motivation", "",
             "Fault detection and isolation (FDI) for the electromechanical actuators of flight controls needs "

@@ -57,6 +57,7 @@ import re
 import sys
 import types
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -67,7 +68,29 @@ from ema_env.faults import FAULT_CLASSES, FaultDistribution
 from ema_env.missions import MissionDistribution
 from ema_env.sensors import MEASURED_CHANNELS, SensorModel
 
-__all__ = ["SPLITS", "BALANCES", "SplitSpec", "PlannedEpisode", "Recipe", "parse_recipe", "load_recipe"]
+__all__ = ["SPLITS", "BALANCES", "SplitSpec", "PlannedEpisode", "Recipe", "parse_recipe", "load_recipe", "RECIPES_DIR",
+           "builtin_recipes", "recipe_path"]
+
+#: The recipes that ship with the package (``ema-fdi-mini``, ``ema-fdi-v0``), one TOML file each.
+RECIPES_DIR = Path(__file__).resolve().parent / "recipes"
+
+
+def builtin_recipes() -> tuple[str, ...]:
+    """Names of the recipes that ship with the package."""
+    return tuple(sorted(p.stem for p in RECIPES_DIR.glob("*.toml")))
+
+
+def recipe_path(spec: str | os.PathLike) -> Path:
+    """The recipe file ``spec`` names: a path to a TOML file, or the name of a built-in recipe
+    (`builtin_recipes`). ValueError naming the spec and the built-in names otherwise."""
+    path = Path(spec)
+    if path.is_file():
+        return path
+    builtin = RECIPES_DIR / f"{path.name}.toml"
+    if path.suffix == "" and len(path.parts) == 1 and builtin.is_file():
+        return builtin
+    raise ValueError(f"{os.fspath(spec)}: no such recipe file, and not a built-in recipe "
+                     f"({', '.join(builtin_recipes())})")
 
 #: Splits of every dataset, in the order of their global episode ids.
 SPLITS = ("train", "val", "test", "test_shift")

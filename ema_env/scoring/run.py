@@ -24,6 +24,7 @@ import numpy as np
 import ema_env
 import ema_env.data
 from ema_env.data.dataset import FaultDataset, record_opened_splits
+from ema_env.data.store import read_manifest
 from ema_env.faults import FAULT_CLASSES
 
 from .events import evaluate_episode
@@ -41,11 +42,15 @@ def _name(detector: Any) -> str:
 
 
 def fit_detector(detector: Any, root: str | Path, verify: bool = True) -> Any:
-    """``detector.fit(train, val)`` on the dataset in ``root``; the fitted detector. ValueError naming the
+    """``detector.fit(train, val)`` on the dataset in ``root`` (checked first unless ``verify`` is false: the
+    caller has checked it); the fitted detector. ValueError naming the
     detector if it opens any split other than train and val while fitting, or if ``fit`` does not return
     the detector (scikit-learn convention)."""
-    train = ema_env.data.load(root, split="train", verify=verify)
-    val = FaultDataset(train.root, "val", train.manifest)              # verified with train
+    if verify:
+        train = ema_env.data.load(root, split="train")
+    else:                                                             # the caller has verified the dataset
+        train = FaultDataset(root, "train", read_manifest(Path(root)))
+    val = FaultDataset(train.root, "val", train.manifest)
     with record_opened_splits() as opened:
         fitted = detector.fit(train, val)
     leaked = sorted({split for _, split in opened if split not in FIT_SPLITS})
