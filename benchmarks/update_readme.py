@@ -2,9 +2,9 @@
 results.
 
 Run after ``benchmarks/kernel_speed.py``, ``benchmarks/env_speed.py``, ``benchmarks/cold_start.py``,
-``benchmarks/dataset_speed.py`` and ``benchmarks/leaderboard.py``; it replaces what stands between the ``<!-- NAME:start -->`` and
-``<!-- NAME:end -->`` markers of both files with the table each script renders from its own result file,
-so the README quotes only measured numbers.
+``benchmarks/dataset_speed.py`` and ``benchmarks/leaderboard.py``; it replaces what stands between the
+``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` markers of both files with the table each script renders
+from its own result file, so the README quotes only measured numbers.
 A section whose result file does not exist yet is left as it is (with a note on stdout).
 
     python benchmarks/update_readme.py                      # every section
