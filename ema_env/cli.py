@@ -387,8 +387,9 @@ def _cmd_score(args: argparse.Namespace) -> int:
     from ema_env.scoring import fit_detector, score
     from ema_env.scoring.report import resolve_detector, write_report
 
-    detector = fit_detector(resolve_detector(args.detector)(), args.dataset)
-    report = score(detector, ema_env.data.load(args.dataset, split=args.split), protocol=args.protocol)
+    scored = ema_env.data.load(args.dataset, split=args.split)       # checks every file of the dataset once
+    detector = fit_detector(resolve_detector(args.detector)(), args.dataset, verify=False)
+    report = score(detector, scored, protocol=args.protocol)
     paths = write_report(report, args.out)
     print(f"{report['detector']} on {report['dataset']} ({args.split}): score {report['score']:.1f}; "
           f"report in {paths['md']}")

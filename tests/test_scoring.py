@@ -185,3 +185,14 @@ def test_breakdowns_put_each_episode_in_its_bins_with_intervals():
     jam = bins["fault_class"]["jam"]
     assert jam["event_recall"] == 1.0 and jam["score_ci95"][0] <= jam["score"] <= jam["score_ci95"][1]
     assert math.isnan(bins["fault_class"]["healthy"]["score"])
+
+
+def test_a_split_without_a_faulty_episode_has_no_score_but_counts_its_false_alarms():
+    results = [evaluate_episode(T, _alarm((1.0, 1.5)), _cls(_alarm((1.0, 1.5)), 2), 0, math.inf, P, episode_id=0),
+               evaluate_episode(T, _alarm(), _cls(_alarm(), 0), 0, math.inf, P, episode_id=1)]
+    report = aggregate(results, P, bootstrap=100)
+    assert math.isnan(report["score"]) and "score_ci95" not in report
+    assert report["false_alarms"] == 1 and report["healthy_episodes_with_alarm"] == 0.5
+    assert report["false_alarms_per_hour"] == pytest.approx(1 / (20.0 / 3600.0))
+    assert math.isnan(report["event_recall"]) and math.isnan(report["detection_rate"])
+    assert report["false_alarm_rate"] == pytest.approx(50 / 2000)
