@@ -73,3 +73,19 @@ def test_quickstart_generates_fits_scores_and_reports(tmp_path):
     assert "![Scores](leaderboard.png)" in md and (out / "leaderboard.png").stat().st_size > 10_000
     for name in leaderboard.BASELINES:
         assert (out / "reports" / name / "test" / "report.md").is_file()
+
+
+def test_the_markdown_renders_a_board_read_back_from_json():
+    rows = _rows()
+    for r in rows:
+        r.update(score_ci95=[r["score"] - 1.0, r["score"] + 1.0], event_recall=0.5, false_alarms_per_hour=None,
+                 delay_median_s=None, isolation_accuracy_at_first_alarm=0.9, auc_pr=0.7,
+                 compute_time_per_sample_s=2e-6)
+        if r["detector"] == "never":
+            r["full_jam_delay_median_s"] = r["full_jam_delay_from_detectable_median_s"] = None
+    board = {"dataset": "d", "recipe_hash": "a" * 64, "manifest_sha256": "b" * 64, "protocol": "standard",
+             "protocol_version": "1.0", "ema_env_version": "0", "splits": ["test", "test_shift"], "rows": rows,
+             "checks": discrimination_checks(rows)}
+    md = leaderboard.leaderboard_markdown(json.loads(json.dumps(board)))
+    assert md.index("**residual**") < md.index("**cusum**") < md.index("*oracle*")     # competitors by score first
+    assert "| *never* | 0.0 (-1.0 to 1.0) | 0.50 | — | — | — / — |" in md and "✓ `scores_drop_on_shift`" in md

@@ -141,10 +141,20 @@ def discrimination_checks(rows: Sequence[dict], fast_jam_s: float = 0.1) -> dict
     return checks
 
 
-def _f(value: Any, digits: int = 2) -> str:
+def _f(value: Any, digits: int = 2, scale: float = 1.0) -> str:
+    """``value × scale`` with ``digits`` decimals; "—" for a missing value (NaN, or None as read from JSON)."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "—"
-    return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+    return f"{value * scale:.{digits}f}" if isinstance(value, (int, float)) else str(value)
+
+
+def _rounded(value: Any) -> Any:
+    """``value`` with its floats to 4 significant digits (for the checks' text)."""
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_rounded(v) for v in value]
+    return float(f"{value:.4g}") if isinstance(value, float) and math.isfinite(value) else value
 
 
 def leaderboard_markdown(board: dict) -> str:
@@ -164,15 +174,15 @@ def leaderboard_markdown(board: dict) -> str:
         for r in rows:
             name = f"*{r['detector']}*" if r["sanity"] else f"**{r['detector']}**"
             lo, hi = r["score_ci95"]
-            lines.append(f"| {name} | {r['score']:.1f} ({_f(lo, 1)} to {_f(hi, 1)}) | {_f(r['event_recall'])} | "
+            lines.append(f"| {name} | {_f(r['score'], 1)} ({_f(lo, 1)} to {_f(hi, 1)}) | {_f(r['event_recall'])} | "
                          f"{_f(r['false_alarms_per_hour'], 1)} | {_f(r['delay_median_s'], 3)} | "
-                         f"{_f(1e3 * r['full_jam_delay_median_s'], 0)} / "
-                         f"{_f(1e3 * r['full_jam_delay_from_detectable_median_s'], 0)} | "
+                         f"{_f(r['full_jam_delay_median_s'], 0, 1e3)} / "
+                         f"{_f(r['full_jam_delay_from_detectable_median_s'], 0, 1e3)} | "
                          f"{_f(r['isolation_accuracy_at_first_alarm'])} | {_f(r['auc_pr'])} | "
-                         f"{_f(1e6 * r['compute_time_per_sample_s'], 2)} |")
+                         f"{_f(r['compute_time_per_sample_s'], 2, 1e6)} |")
         lines.append("")
     lines += ["Checks that the benchmark discriminates:", ""]
-    lines += [f"- {'✓' if c['passed'] else '✗'} `{key}`: {c['seen']}" for key, c in board["checks"].items()]
+    lines += [f"- {'✓' if c['passed'] else '✗'} `{key}`: {_rounded(c['seen'])}" for key, c in board["checks"].items()]
     return "\n".join(lines) + "\n"
 
 
