@@ -73,7 +73,8 @@ def test_the_v0_recipe_has_hundreds_of_episodes_per_class(v0):
     assert set(per_class.values()) == {340}
     held = v0.split("test_shift").held_out
     assert held["conditions.ambient_temperature_degc"] == (50.0, 70.0)
-    assert held["faults.wear_backlash_m"] == (6e-4, 1e-3) and held["mission.kinds"] == ("chirp",)
+    assert held["faults.wear_backlash_m"] == (4e-5, 1e-4) and held["mission.kinds"] == ("chirp",)
+    assert held["mission.aero_stiffness_n_per_m"] == (2e5, 4e5)
 
 
 def test_to_dict_round_trips_through_parse_recipe(mini, v0):
@@ -200,22 +201,25 @@ def test_test_shift_samples_only_held_out_conditions_and_the_base_never_does(v0)
     n = 300
     for split in SPLITS:
         shifted = split == "test_shift"
-        ambient, kinds, backlash = [], set(), []
+        ambient, kinds, backlash, aero = [], set(), [], []
         for k in range(n):
             seed = v0.episode_seed(split, k)
             ep = v0.distribution(split, 2 if k % 2 else None).sample(seed, v0.duration_s, PARAMS)
             ambient.append(ep.ambient_temperature_degc)
             kinds.add(ep.mission.kind)
+            aero.append(ep.mission.air_load.stiffness_n_per_m)
             if isinstance(ep.fault, Wear):
                 backlash.append(ep.fault.backlash_m)
-        ambient, backlash = np.array(ambient), np.array(backlash)
+        ambient, backlash, aero = np.array(ambient), np.array(backlash), np.array(aero)
         assert len(backlash) >= n // 2
         if shifted:
             assert np.all((ambient >= 50.0) & (ambient <= 70.0)) and kinds == {"chirp"}
-            assert np.all((backlash >= 6e-4) & (backlash <= 1e-3))
+            assert np.all((backlash >= 4e-5) & (backlash <= 1e-4))
+            assert np.all((aero >= 2e5) & (aero <= 4e5))
         else:
             assert np.all((ambient >= -40.0) & (ambient < 50.0)) and "chirp" not in kinds and len(kinds) == 5
             assert np.all((backlash >= 1e-4) & (backlash < 6e-4))
+            assert np.all((aero >= 0.0) & (aero <= 2e5))
 
 
 def test_env_kwargs_build_an_env_whose_episodes_are_the_recipe_s(mini):
