@@ -384,11 +384,14 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 @_dataset_command
 def _cmd_score(args: argparse.Namespace) -> int:
     import ema_env.data
-    from ema_env.scoring import fit_detector, score
+    from ema_env.scoring import PROFILES, fit_detector, score
     from ema_env.scoring.report import resolve_detector, write_report
 
+    if args.protocol not in PROFILES:
+        raise ValueError(f"--protocol must be one of {', '.join(sorted(PROFILES))}, got {args.protocol!r}")
+    detector_class = resolve_detector(args.detector)
     scored = ema_env.data.load(args.dataset, split=args.split)       # checks every file of the dataset once
-    detector = fit_detector(resolve_detector(args.detector)(), args.dataset, verify=False)
+    detector = fit_detector(detector_class(), args.dataset, verify=False)
     report = score(detector, scored, protocol=args.protocol)
     paths = write_report(report, args.out)
     print(f"{report['detector']} on {report['dataset']} ({args.split}): score {report['score']:.1f}; "

@@ -98,6 +98,8 @@ class FaultDataset:
         self._sample_counts: np.ndarray | None = None
         self._sample_period_s: float | None = None
         self._datasets: dict[str, pads.Dataset] = {}
+        self._parts: dict[str, dict[int, str]] = {}
+        self._part_cache: tuple[tuple, pa.Table, np.ndarray] | None = None
 
     def __repr__(self) -> str:
         return (f"FaultDataset(root={str(self.root)!r}, split={self.split!r}, episodes={len(self)}, "
@@ -208,10 +210,43 @@ class FaultDataset:
             self._datasets[kind] = pads.dataset([str(self.root / p) for p in self._files[kind]], format="parquet")
         return self._datasets[kind]
 
+    def _part_of(self, kind: str, episode_id: int) -> str | None:
+        """The ``kind`` file holding ``episode_id`` (None if none does), from an index of every file's episode
+        ids read once; `DatasetError` naming both files if an episode is in two."""
+        if kind not in self._parts:
+            if not self._files[kind]:
+                raise DatasetError(f"{kind}/split={self.split}: this dataset stores no {kind} files")
+            index: dict[int, str] = {}
+            for relative in self._files[kind]:
+                try:
+                    ep = pq.ParquetFile(self.root / relative).read(columns=["episode_id"]).column(0).to_numpy()
+                except (OSError, pa.ArrowException) as exc:
+                    raise DatasetError(f"{relative}: not readable ({exc})") from None
+                for found in np.unique(ep).tolist():
+                    if found in index:
+                        raise DatasetError(f"{relative}: episode {found} also has rows in {index[found]}")
+                    index[found] = relative
+            self._parts[kind] = index
+        return self._parts[kind].get(int(episode_id))
+
     def _read_episode(self, kind: str, episode_id: int, columns: Sequence[str]) -> pa.Table:
-        table = self._dataset(kind).to_table(columns=list(dict.fromkeys(["sample", *columns])),
-                                             filter=pc.field("episode_id") == pa.scalar(episode_id, pa.int64()))
-        return table.take(pc.sort_indices(table, sort_keys=[("sample", "ascending")]))
+        """The rows of one episode, in sample order. The file that holds it is read whole and kept (sorted by
+        episode and sample), so that reading the episodes of a split in order reads each file once."""
+        columns = list(dict.fromkeys(["sample", *columns]))
+        relative = self._part_of(kind, episode_id)
+        if relative is None:
+            return self._dataset(kind).schema.empty_table().select(columns)
+        key = (kind, relative, tuple(columns))
+        if self._part_cache is None or self._part_cache[0] != key:
+            try:
+                table = pq.ParquetFile(self.root / relative).read(columns=["episode_id", *columns])
+            except (OSError, pa.ArrowException) as exc:
+                raise DatasetError(f"{relative}: not readable ({exc})") from None
+            table = table.take(pc.sort_indices(table, sort_keys=[("episode_id", "ascending"), ("sample", "ascending")]))
+            self._part_cache = (key, table, table.column("episode_id").to_numpy().astype(np.int64))
+        _, table, ep = self._part_cache
+        a, b = np.searchsorted(ep, episode_id, side="left"), np.searchsorted(ep, episode_id, side="right")
+        return table.slice(int(a), int(b - a)).select(columns)
 
     def episode(self, episode_id: int, channels: Sequence[str] | None = None,
                 true: bool = False) -> dict[str, Any]:
