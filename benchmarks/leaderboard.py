@@ -8,7 +8,7 @@ resumed if it holds a partial one). Writes ``benchmarks/results/leaderboard.json
 ``benchmarks/update_readme.py``), the figures ``docs/figures/leaderboard.png`` and
 ``docs/figures/class_recall.png``, and one report per detector and split under ``--reports``.
 
-    python benchmarks/leaderboard.py --dataset runs/ema-fdi-v0            # about 10 min on 2 cores
+    python benchmarks/leaderboard.py --dataset runs/ema-fdi-v0            # about 2.5 min on 2 cores
     python benchmarks/leaderboard.py --dataset runs/ema-fdi-v0 --detectors never oracle residual
 """
 
