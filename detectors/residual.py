@@ -18,6 +18,11 @@ statistic                 unit    what it measures
                                   means, less the mean of the first 300 ms)
 ========================= ======= ==========================================================================
 
+Beside them, the excess torque (`ResidualGenerator.excess_torque_nm`, N·m): in steady motion, the motor's
+torque beyond the healthy model's in the direction of motion (10 ms means), less the torque of an estimated
+load that aids the motion; the friction of a jam building up while the actuator still moves. `Residual` fits
+it a threshold like the statistics' and counts it with the stuck torque.
+
 `Residual` alarms when a statistic, sustained over ``persistence_s``, exceeds its threshold, fitted on the
 healthy parts of the train and val splits for a target false-alarm rate; `ResidualRaw` uses fixed thresholds
 from the sensors' published noise and the nominal parameters. Isolation follows the residual signature
@@ -56,6 +61,7 @@ _ACCELERATION_SPACING = 5        # spacing of the motor's second difference (5 m
 _THERMAL_MEAN_SAMPLES = 250      # mean of the thermal residual (250 ms)
 _THERMAL_BASELINE_SAMPLES = 300  # its offset: the mean of the first 300 ms
 _SETTLE_SAMPLES = 10             # look-back of the deflection's change (10 ms)
+_EXCESS_MEAN_SAMPLES = 10        # mean of the excess torque and spacing of the model's acceleration (10 ms)
 _LOOKBACK = _THERMAL_MEAN_SAMPLES + 1
 
 
@@ -117,7 +123,8 @@ class ResidualGenerator:
     """
 
     def __init__(self, first_samples: np.ndarray, sample_period_s: float, params: EMAParams | None = None,
-                 stuck_speed_rad_s: float = 1.5, lag_gate_m: float = 2.0e-5, transient_fraction: float = 0.1) -> None:
+                 stuck_speed_rad_s: float = 1.5, lag_gate_m: float = 2.0e-5, transient_fraction: float = 0.1,
+                 steady_torque_fraction: float = 0.1) -> None:
         first = np.asarray(first_samples, dtype=float)
         if first.ndim != 2 or first.shape[1] != len(MEASURED_CHANNELS):
             raise ValueError(f"first_samples must have shape (n, {len(MEASURED_CHANNELS)}), got {first.shape}")
@@ -126,6 +133,11 @@ class ResidualGenerator:
         self.stuck_speed_rad_s = stuck_speed_rad_s
         self.lag_gate_m = lag_gate_m
         self.transient_fraction = transient_fraction
+        # steady motion: the model's acceleration needs less than this share of the torque limit for the rotor
+        # and the reflected moving mass, J + M·r² (about 560 rad/s² at 0.1)
+        p = self.params
+        self.steady_acceleration_rad_s2 = steady_torque_fraction * p.controller.torque_limit_nm / (
+            p.mpt.rotor_inertia_kg_m2 + p.moving_mass_kg * p.mpt.screw_ratio_m_per_rad ** 2)
         n = first.shape[0]
         self.n = n
         self.substeps = max(1, math.ceil(self.period_s / DEFAULT_DT_S - 1e-9))
@@ -136,11 +148,13 @@ class ResidualGenerator:
         self._omega0 = first[:, _OMEGA].copy()
         self._temp0 = first[:, _TEMP].copy()
         self._sums = {name: np.zeros(n) for name in ("deflection", "lag", "underspeed", "omega", "torque",
-                                                    "x", "power", "ambient", "cooling", "thermal")}
+                                                    "x", "power", "ambient", "cooling", "thermal",
+                                                    "model_acceleration", "excess_torque")}
         self._baseline = np.zeros(n)
         self._history = _History(n)
         self.deflection_change_m = np.zeros((n, 0))
         self.harder = np.zeros((n, 0), dtype=bool)
+        self.excess_torque_nm = np.zeros((n, 0))
         self._x_index = KERNEL_CHANNELS.index("x_surface_m")
         self._omega_index = KERNEL_CHANNELS.index("omega_motor_rad_s")
         self._torque_index = KERNEL_CHANNELS.index("torque_motor_nm")
@@ -211,6 +225,26 @@ class ResidualGenerator:
         # a jam makes the motor work harder than the healthy model; an overestimated load (a free-play taken
         # for elastic deflection) the other way round
         self.harder = np.abs(torque_mean) > np.abs(torque_model)
+        # excess torque: in steady motion (the model's acceleration over 10 ms, and its 10 ms mean, below
+        # `steady_acceleration_rad_s2`, so that a shift in time of the model's transients cannot pass for a
+        # torque error), the motor's torque beyond the healthy model's in the direction both turn is friction
+        # that the model lacks: a jam building up while the actuator still moves (10 ms mean). Less the torque
+        # r·F of an estimated load that aids the motion: a free-play read as elastic deflection overstates the
+        # load, and an aiding load overstated lowers the model's torque by up to that much (a false excess;
+        # an opposing one overstated raises it)
+        w = _EXCESS_MEAN_SAMPLES
+        om = self._history.extend("omega_model", omega_model)
+        width = om.shape[1]
+        model_accel = np.where(k >= w, np.abs(om[:, -m:] - om[:, width - m - w:width - w]) / (w * dt), 0.0)
+        accel_mean = _running_mean(self._cumulative("model_acceleration", model_accel), k, w)
+        steady = np.maximum(model_accel, accel_mean) < self.steady_acceleration_rad_s2
+        omega_meas = X[:, :, _OMEGA]
+        moving = (np.abs(omega_meas) > self.stuck_speed_rad_s) & (np.abs(omega_model) > self.stuck_speed_rad_s) \
+            & (np.sign(omega_meas) == np.sign(omega_model))
+        direction = np.sign(omega_meas)
+        excess = np.where(moving, direction * (X[:, :, _TORQUE] - torque_model)
+                          - ratio * np.maximum(-direction * load, 0.0), 0.0)
+        self.excess_torque_nm = np.where(steady, _running_mean(self._cumulative("excess_torque", excess), k, w), 0.0)
 
         # thermal balance: C·dΘ/dt = losses − G·(Θ − Θ_amb), losses = C_m·ω − F_trans·r·ω − d(½Jω²)/dt
         omega = X[:, :, _OMEGA]
@@ -376,10 +410,15 @@ class Residual(Detector):
     - ``stall_torque_fraction``: a motor that stands still (the stuck-torque statistic) with at least this
       share of its torque limit is a jam at once, without ``jam_confirm_s`` [-]: a healthy motor at its
       limit accelerates, since no air load reaches the actuator's force capacity, and a free-play never
-      stalls the motor (> 1: off).
+      stalls the motor (> 1: off);
+    - ``steady_torque_fraction``: the excess torque (the motor's torque beyond the healthy model's in the
+      direction of motion, `ResidualGenerator.excess_torque_nm`, held over ``persistence_s``) counts only in
+      steady motion, where the model's acceleration needs less than this share of the torque limit [-]; over
+      its fitted threshold it is a jam statistic, beside the stuck torque (0: off).
 
-    Fitted: ``thresholds_`` (len(STATISTICS),) in the units of `STATISTICS`, ``sample_period_s_`` [s],
-    ``healthy_alarm_fraction_`` (share of the fitting segments that alarm with these thresholds).
+    Fitted: ``thresholds_`` (len(STATISTICS),) in the units of `STATISTICS`, ``excess_torque_threshold_``
+    [N·m], ``sample_period_s_`` [s], ``healthy_alarm_fraction_`` (share of the fitting segments that alarm
+    with these thresholds).
     """
 
     name = "residual"
@@ -387,7 +426,7 @@ class Residual(Detector):
     def __init__(self, target_false_alarm_rate: float = 0.02, threshold_margin: float = 1.1,
                  persistence_s: float = 0.005, free_run_deflection_m: float = 1.25e-3,
                  settle_m: float = 1.0e-3, jam_confirm_s: float = 0.01, wear_confirm_s: float = 0.1,
-                 stall_torque_fraction: float = 0.9) -> None:
+                 stall_torque_fraction: float = 0.9, steady_torque_fraction: float = 0.1) -> None:
         self.target_false_alarm_rate = target_false_alarm_rate
         self.threshold_margin = threshold_margin
         self.persistence_s = persistence_s
@@ -396,6 +435,7 @@ class Residual(Detector):
         self.jam_confirm_s = jam_confirm_s
         self.wear_confirm_s = wear_confirm_s
         self.stall_torque_fraction = stall_torque_fraction
+        self.steady_torque_fraction = steady_torque_fraction
 
     # --- checks ---------------------------------------------------------------------------------------
 
@@ -409,6 +449,7 @@ class Residual(Detector):
         _real(owner, "jam_confirm_s", self.jam_confirm_s, 0.0, 1.0, strict=False)
         _real(owner, "wear_confirm_s", self.wear_confirm_s, 0.0, 1.0, strict=False)
         _real(owner, "stall_torque_fraction", self.stall_torque_fraction, 0.0, math.inf)
+        _real(owner, "steady_torque_fraction", self.steady_torque_fraction, 0.0, 1.0, strict=False)
 
     def _fitted(self) -> None:
         if not hasattr(self, "thresholds_"):
@@ -430,8 +471,10 @@ class Residual(Detector):
     def _start(self, first: np.ndarray, n: int) -> dict:
         """Per-stream state for ``n`` scenarios whose first samples are ``first`` (n, 8)."""
         w = self._samples(self.persistence_s)
-        return {"generator": ResidualGenerator(first, self.sample_period_s_),
-                "tail": np.full((n, w - 1, len(STATISTICS)), np.inf), "latched": np.zeros(n, dtype=bool),
+        steady = getattr(self, "steady_torque_fraction", 0.0)
+        return {"generator": ResidualGenerator(first, self.sample_period_s_, steady_torque_fraction=steady),
+                "tail": np.full((n, w - 1, len(STATISTICS)), np.inf), "excess_tail": np.full((n, w - 1), np.inf),
+                "latched": np.zeros(n, dtype=bool),
                 "last": np.zeros(n, dtype=int), "jam_tail": np.zeros((n, self._samples(self.jam_confirm_s) - 1)),
                 "deflected_samples": np.zeros(n, dtype=np.int64)}
 
@@ -441,14 +484,23 @@ class Residual(Detector):
         raw = state["generator"].push(X)
         held, state["tail"] = sustained(raw, state["tail"])
         held[..., 4] = raw[..., 4]
+        state["excess"], state["excess_tail"] = sustained(state["generator"].excess_torque_nm, state["excess_tail"])
         return held
 
     def _ratios(self, state: dict, statistics: np.ndarray) -> np.ndarray:
         return statistics / self.thresholds_
 
+    def _excess_threshold(self) -> float:
+        """Threshold of the excess torque [N·m]: +inf (off) unless fitted, or with ``steady_torque_fraction`` 0."""
+        if getattr(self, "steady_torque_fraction", 0.0) <= 0.0:
+            return math.inf
+        return float(getattr(self, "excess_torque_threshold_", math.inf))
+
     def _outputs(self, state: dict, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         stats = self._statistics(state, X)
         ratios = self._ratios(state, stats)
+        # the torque ratio of the jam family: the larger of the stuck torque's and the excess torque's
+        ratios[..., 2] = np.maximum(ratios[..., 2], state["excess"] / self._excess_threshold())
         gen = state["generator"]
         deflection = stats[..., 3]
         stalled = stats[..., 2] >= self.stall_torque_fraction * gen.params.controller.torque_limit_nm
@@ -459,8 +511,8 @@ class Residual(Detector):
     # --- fit ------------------------------------------------------------------------------------------
 
     def _segment_maxima(self, datasets: Sequence[Any]) -> np.ndarray:
-        """Maxima (segments, len(STATISTICS)) of the statistics over the healthy segments of ``datasets``,
-        with the thresholds still unknown (ratios are not needed)."""
+        """Maxima (segments, len(STATISTICS) + 1) of the statistics and of the held excess torque over the
+        healthy segments of ``datasets``, with the thresholds still unknown (ratios are not needed)."""
         maxima = []
         for ds in datasets:
             segments = [(i, n) for i, n in healthy_segments(ds) if n > 0]
@@ -471,7 +523,7 @@ class Residual(Detector):
                     group = [j for j, e in enumerate(episodes) if e.shape[0] == length]
                     X = np.stack([episodes[j] for j in group])
                     state = self._start(X[:, 0], len(group))
-                    stats = self._fit_statistics(state, X)
+                    stats = np.concatenate([self._fit_statistics(state, X), state["excess"][..., None]], axis=-1)
                     for row, j in enumerate(group):
                         maxima.append(stats[row, :chunk[j][1]].max(axis=0))
         return np.array(maxima)
@@ -489,9 +541,16 @@ class Residual(Detector):
         maxima = self._segment_maxima(datasets)
         if maxima.shape[0] == 0:
             raise ValueError(f"{type(self).__name__}.fit: train and val hold no healthy samples to fit on")
-        self.thresholds_ = np.maximum(fit_thresholds(maxima, self.target_false_alarm_rate, self.threshold_margin),
-                                      noise_floor())
-        self.healthy_alarm_fraction_ = float(np.mean(np.any(maxima >= self.thresholds_, axis=1)))
+        if self.steady_torque_fraction <= 0.0:
+            maxima = maxima[:, :len(STATISTICS)]
+        thresholds = fit_thresholds(maxima, self.target_false_alarm_rate, self.threshold_margin)
+        self.thresholds_ = np.maximum(thresholds[:len(STATISTICS)], noise_floor())
+        # floor: 5 noise std of the 10 ms mean torque, at the largest noise scale
+        floor = 5.0 * 1.5 * DEFAULT_NOISE_STD["torque_motor_nm"] / math.sqrt(_EXCESS_MEAN_SAMPLES)
+        self.excess_torque_threshold_ = float(max(thresholds[-1], floor)) if maxima.shape[1] > len(STATISTICS) \
+            else math.inf
+        all_thresholds = np.append(self.thresholds_, self.excess_torque_threshold_)[:maxima.shape[1]]
+        self.healthy_alarm_fraction_ = float(np.mean(np.any(maxima >= all_thresholds, axis=1)))
         return self
 
     # --- detect / stream ------------------------------------------------------------------------------

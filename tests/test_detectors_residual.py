@@ -167,3 +167,31 @@ def test_cusum_threshold_keeps_the_healthy_train_episodes_alarm_share(fitted, sp
             inputs, _ = _inputs(dataset, episode_id)
             alarmed.append(bool(det.detect(inputs)[1].any()))
     assert np.mean(alarmed) <= det.target_false_alarm_rate + 1e-12
+
+
+def test_excess_torque_in_steady_motion_is_a_jam(fitted, splits):
+    import copy
+    det = fitted["residual"]
+    assert np.isfinite(det.excess_torque_threshold_) and det.excess_torque_threshold_ > 0.0
+    train = splits[0]
+    omega_col = train.channels.index("omega_motor_rad_s")
+    torque_col = train.channels.index("torque_motor_nm")
+    for episode_id in _episodes_of_class(train, 0):
+        inputs, _ = _inputs(train, episode_id)
+        X = inputs["X"]
+        half = 0.5 * inputs["time_s"][-1]
+        later = inputs["time_s"] >= half
+        if det.detect(inputs)[1].any() or np.mean(np.abs(X[later, omega_col]) > 20.0) < 0.5:
+            continue                                    # a quiet healthy episode that moves in its second half
+        # the motor needs 1.5 thresholds more torque in the direction it turns from then on: a jam's friction
+        jammed = X.copy()
+        jammed[later, torque_col] += 1.5 * det.excess_torque_threshold_ * np.sign(X[later, omega_col])
+        score, alarm, proba = det.detect({**inputs, "X": jammed})
+        assert alarm.any() and inputs["time_s"][np.argmax(alarm)] >= half
+        assert 1 + int(np.argmax(proba[np.argmax(alarm), 1:])) == 1
+        off = copy.deepcopy(det)
+        off.steady_torque_fraction = 0.0                # the rule off: the stuck torque alone sees nothing moving
+        assert off.detect({**inputs, "X": jammed})[0].max() < score.max()
+        break
+    else:
+        pytest.skip("no quiet healthy episode that moves in its second half in the mini dataset")
