@@ -22,10 +22,7 @@ from .residual import (
     STATISTICS,
     Residual,
     _real,
-    channel_indices,
     fit_thresholds,
-    healthy_segments,
-    load_episodes,
     noise_floor,
 )
 
@@ -89,26 +86,10 @@ class Cusum(Residual):
 
     def fit(self, train: Any, val: Any | None = None) -> Cusum:
         """Reference levels and CUSUM thresholds from the healthy segments of ``train`` and ``val``."""
-        self._check_params()
-        datasets = [train] + ([val] if val is not None else [])
-        self.sample_period_s_ = _real(type(self).__name__, "train.sample_period_s", train.sample_period_s, 0.0)
-        for ds in datasets:
-            channel_indices(ds.channels)
         segments, whole = [], []
-        for ds in datasets:
-            table = ds.episodes
-            ids = table.column("episode_id").to_numpy()
-            healthy = set(ids[table.column("fault_class_id").to_numpy() == 0].tolist())
-            chosen = [(i, n) for i, n in healthy_segments(ds) if n > 0]
-            for start in range(0, len(chosen), 64):
-                chunk = chosen[start:start + 64]
-                episodes, _ = load_episodes(ds, np.array([i for i, _ in chunk]))
-                for length in sorted({e.shape[0] for e in episodes}):
-                    group = [j for j, e in enumerate(episodes) if e.shape[0] == length]
-                    X = np.stack([episodes[j] for j in group])
-                    stats = self._statistics(self._start(X[:, 0], len(group)), X)
-                    segments.extend(stats[row, :chunk[j][1]] for row, j in enumerate(group))
-                    whole.extend(chunk[j][0] in healthy for j in group)
+        for is_whole, stats in self._healthy_statistics(self._fit_datasets(train, val)):
+            segments.append(stats[:, :len(STATISTICS)])
+            whole.append(is_whole)
         if not segments:
             raise ValueError(f"{type(self).__name__}.fit: train and val hold no healthy samples to fit on")
         samples = np.concatenate(segments)

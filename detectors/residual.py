@@ -33,7 +33,7 @@ lags or stands still with the healthy deflection is a jam, and a thermal excess 
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -510,11 +510,14 @@ class Residual(Detector):
 
     # --- fit ------------------------------------------------------------------------------------------
 
-    def _segment_maxima(self, datasets: Sequence[Any]) -> np.ndarray:
-        """Maxima (segments, len(STATISTICS) + 1) of the statistics and of the held excess torque over the
-        healthy segments of ``datasets``, with the thresholds still unknown (ratios are not needed)."""
-        maxima = []
+    def _healthy_statistics(self, datasets: Sequence[Any]) -> Iterator[tuple[bool, np.ndarray]]:
+        """For every healthy segment of ``datasets`` (`healthy_segments`): whether it is a whole healthy
+        episode, and its statistics with the held excess torque as a last column (n, len(STATISTICS) + 1),
+        with the thresholds still unknown (ratios are not needed). Episodes are simulated 64 at a time."""
         for ds in datasets:
+            table = ds.episodes
+            ids = table.column("episode_id").to_numpy()
+            healthy = set(ids[table.column("fault_class_id").to_numpy() == 0].tolist())
             segments = [(i, n) for i, n in healthy_segments(ds) if n > 0]
             for start in range(0, len(segments), 64):
                 chunk = segments[start:start + 64]
@@ -523,22 +526,22 @@ class Residual(Detector):
                     group = [j for j, e in enumerate(episodes) if e.shape[0] == length]
                     X = np.stack([episodes[j] for j in group])
                     state = self._start(X[:, 0], len(group))
-                    stats = np.concatenate([self._fit_statistics(state, X), state["excess"][..., None]], axis=-1)
+                    stats = np.concatenate([self._statistics(state, X), state["excess"][..., None]], axis=-1)
                     for row, j in enumerate(group):
-                        maxima.append(stats[row, :chunk[j][1]].max(axis=0))
-        return np.array(maxima)
+                        yield chunk[j][0] in healthy, stats[row, :chunk[j][1]]
 
-    def _fit_statistics(self, state: dict, X: np.ndarray) -> np.ndarray:
-        return self._statistics(state, X)
-
-    def fit(self, train: Any, val: Any | None = None) -> Residual:
-        """Thresholds for ``target_false_alarm_rate`` on the healthy segments of ``train`` and ``val``."""
+    def _fit_datasets(self, train: Any, val: Any | None) -> list[Any]:
+        """``train`` and ``val`` (if given), checked: the parameters, the sample period, the channels."""
         self._check_params()
         datasets = [train] + ([val] if val is not None else [])
         self.sample_period_s_ = _real(type(self).__name__, "train.sample_period_s", train.sample_period_s, 0.0)
         for ds in datasets:
             channel_indices(ds.channels)
-        maxima = self._segment_maxima(datasets)
+        return datasets
+
+    def fit(self, train: Any, val: Any | None = None) -> Residual:
+        """Thresholds for ``target_false_alarm_rate`` on the healthy segments of ``train`` and ``val``."""
+        maxima = np.array([stats.max(axis=0) for _, stats in self._healthy_statistics(self._fit_datasets(train, val))])
         if maxima.shape[0] == 0:
             raise ValueError(f"{type(self).__name__}.fit: train and val hold no healthy samples to fit on")
         if self.steady_torque_fraction <= 0.0:
