@@ -443,13 +443,18 @@ class Residual(Detector):
         owner = type(self).__name__
         _real(owner, "target_false_alarm_rate", self.target_false_alarm_rate, 0.0, 1.0)
         _real(owner, "threshold_margin", self.threshold_margin, 0.0)
+        self._check_isolation_params()
+        _real(owner, "steady_torque_fraction", self.steady_torque_fraction, 0.0, 1.0, strict=False)
+
+    def _check_isolation_params(self) -> None:
+        """The persistence and isolation parameters, which every residual detector has."""
+        owner = type(self).__name__
         _real(owner, "persistence_s", self.persistence_s, 0.0, 1.0, strict=False)
         _real(owner, "free_run_deflection_m", self.free_run_deflection_m, 0.0)
         _real(owner, "settle_m", self.settle_m, 0.0)
         _real(owner, "jam_confirm_s", self.jam_confirm_s, 0.0, 1.0, strict=False)
         _real(owner, "wear_confirm_s", self.wear_confirm_s, 0.0, 1.0, strict=False)
         _real(owner, "stall_torque_fraction", self.stall_torque_fraction, 0.0, math.inf)
-        _real(owner, "steady_torque_fraction", self.steady_torque_fraction, 0.0, 1.0, strict=False)
 
     def _fitted(self) -> None:
         if not hasattr(self, "thresholds_"):
@@ -649,12 +654,7 @@ class ResidualRaw(Residual):
     def _check_params(self) -> None:
         owner = type(self).__name__
         _real(owner, "noise_multiple", self.noise_multiple, 0.0, strict=False)
-        _real(owner, "persistence_s", self.persistence_s, 0.0, 1.0, strict=False)
-        _real(owner, "free_run_deflection_m", self.free_run_deflection_m, 0.0)
-        _real(owner, "settle_m", self.settle_m, 0.0)
-        _real(owner, "jam_confirm_s", self.jam_confirm_s, 0.0, 1.0, strict=False)
-        _real(owner, "wear_confirm_s", self.wear_confirm_s, 0.0, 1.0, strict=False)
-        _real(owner, "stall_torque_fraction", self.stall_torque_fraction, 0.0, math.inf)
+        self._check_isolation_params()
         _real(owner, "sample_period_s", self.sample_period_s, 0.0, 0.01)
 
     def _fitted(self) -> None:
