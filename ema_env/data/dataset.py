@@ -99,6 +99,7 @@ class FaultDataset:
         self._sample_period_s: float | None = None
         self._datasets: dict[str, pads.Dataset] = {}
         self._parts: dict[str, dict[int, str]] = {}
+        self._episodes_in_files: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
         self._part_cache: tuple[tuple, pa.Table, np.ndarray] | None = None
 
     def __repr__(self) -> str:
@@ -210,6 +211,20 @@ class FaultDataset:
             self._datasets[kind] = pads.dataset([str(self.root / p) for p in self._files[kind]], format="parquet")
         return self._datasets[kind]
 
+    def _file_episodes(self, kind: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per ``kind`` file: the episode ids it holds (int64, ascending) and their row counts, each file's
+        ``episode_id`` column read once."""
+        if kind not in self._episodes_in_files:
+            out = {}
+            for relative in self._files[kind]:
+                try:
+                    ep = pq.ParquetFile(self.root / relative).read(columns=["episode_id"]).column(0).to_numpy()
+                except (OSError, pa.ArrowException) as exc:
+                    raise DatasetError(f"{relative}: not readable ({exc})") from None
+                out[relative] = np.unique(ep.astype(np.int64), return_counts=True)
+            self._episodes_in_files[kind] = out
+        return self._episodes_in_files[kind]
+
     def _part_of(self, kind: str, episode_id: int) -> str | None:
         """The ``kind`` file holding ``episode_id`` (None if none does), from an index of every file's episode
         ids read once; `DatasetError` naming both files if an episode is in two."""
@@ -217,12 +232,8 @@ class FaultDataset:
             if not self._files[kind]:
                 raise DatasetError(f"{kind}/split={self.split}: this dataset stores no {kind} files")
             index: dict[int, str] = {}
-            for relative in self._files[kind]:
-                try:
-                    ep = pq.ParquetFile(self.root / relative).read(columns=["episode_id"]).column(0).to_numpy()
-                except (OSError, pa.ArrowException) as exc:
-                    raise DatasetError(f"{relative}: not readable ({exc})") from None
-                for found in np.unique(ep).tolist():
+            for relative, (episodes, _) in self._file_episodes(kind).items():
+                for found in episodes.tolist():
                     if found in index:
                         raise DatasetError(f"{relative}: episode {found} also has rows in {index[found]}")
                     index[found] = relative
@@ -306,12 +317,7 @@ class FaultDataset:
         if self._sample_counts is None:
             ids = self.episode_ids
             counts = np.zeros(ids.size, dtype=np.int64)
-            for relative in self._files["samples"]:
-                try:
-                    ep = pq.ParquetFile(self.root / relative).read(columns=["episode_id"]).column(0).to_numpy()
-                except (OSError, pa.ArrowException) as exc:
-                    raise DatasetError(f"{relative}: not readable ({exc})") from None
-                found, n = np.unique(ep.astype(np.int64), return_counts=True)
+            for relative, (found, n) in self._file_episodes("samples").items():
                 pos = np.searchsorted(ids, found)
                 unknown = (pos >= ids.size) | (ids[np.minimum(pos, ids.size - 1)] != found)
                 if unknown.any():
