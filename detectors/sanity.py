@@ -91,6 +91,11 @@ class Random(Detector):
         words = np.frombuffer(np.ascontiguousarray(first_sample, dtype=np.float64).tobytes(), dtype=np.uint32)
         return np.random.default_rng(np.random.SeedSequence([int(self.seed), *words.tolist()]))
 
+    def _fault_class(self, u: np.ndarray | float) -> np.ndarray:
+        """The fault class an alarm reports for the uniform draw(s) ``u``, by the train classes' frequencies."""
+        cls = 1 + np.searchsorted(np.cumsum(self.class_probabilities_[1:]), u, side="right")
+        return np.minimum(cls, N_CLASSES - 1)
+
     def _start_probability(self, period_s: float) -> float:
         if not hasattr(self, "alarms_per_hour_"):
             raise RuntimeError("Random: call fit(train, val) before detect() or update()")
@@ -103,8 +108,7 @@ class Random(Detector):
         u = self._draws(X[0]).random((n, 3)) if n else np.zeros((0, 3))
         starts = u[:, 0] < self._start_probability(period)
         last_start = np.maximum.accumulate(np.where(starts, np.arange(n), -1)) if n else np.zeros(0, dtype=int)
-        start_class = 1 + np.searchsorted(np.cumsum(self.class_probabilities_[1:]), u[:, 1], side="right")
-        start_class = np.minimum(start_class, N_CLASSES - 1)
+        start_class = self._fault_class(u[:, 1])
         alarm = (last_start >= 0) & ((np.arange(n) - last_start) * period < self.hold_s)
         return u[:, 2], alarm, one_hot(np.where(alarm, start_class[np.maximum(last_start, 0)], 0))
 
@@ -117,8 +121,7 @@ class Random(Detector):
         u = self._rng.random(3)
         if u[0] < self._start_probability(self._period):
             self._last_start = self._k
-            cls = 1 + int(np.searchsorted(np.cumsum(self.class_probabilities_[1:]), u[1], side="right"))
-            self._last_class = min(cls, N_CLASSES - 1)
+            self._last_class = int(self._fault_class(u[1]))
         alarm = self._last_start >= 0 and (self._k - self._last_start) * self._period < self.hold_s
         self._k += 1
         proba = one_hot(np.array([self._last_class if alarm else 0]))[0]
